@@ -1,0 +1,84 @@
+cmake_minimum_required(VERSION 3.25)
+project(sinsid VERSION 0.1.0 LANGUAGES CXX)
+
+# sinsid: identification of SINS error parameters from recorded drives.
+# Layout: one component library per pipeline stage (src/<stage>), all of them
+# together form the core library sinsid::core; tools/ holds the thin CLI.
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SINSID_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+option(SINSID_BUILD_BENCH "Build Google Benchmark targets" ON)
+option(SINSID_BUILD_FUZZ "Build libFuzzer targets (needs clang)" OFF)
+include(CTest)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.11 REQUIRED)
+find_package(CLI11 2.1 REQUIRED)
+find_package(Ceres 2.1 REQUIRED)
+find_package(NLopt 2.7 REQUIRED PATHS /usr/lib/x86_64-linux-gnu/cmake/nlopt_cxx NO_DEFAULT_PATH)
+find_package(OpenSSL REQUIRED)          # SHA-256 of source files (provenance)
+find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)  # block checksums of the binary drive format
+find_library(XXHASH_LIBRARY xxhash REQUIRED)
+find_package(Threads REQUIRED)
+
+# Warnings as errors on our own targets only; never -ffast-math (bitwise determinism).
+add_library(sinsid_flags INTERFACE)
+target_compile_options(sinsid_flags INTERFACE -Wall -Wextra -Werror -Wno-unused-parameter
+  # GCC 12 false positives in libstdc++ string code (GCC bug 105329).
+  $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+target_compile_definitions(sinsid_flags INTERFACE EIGEN_DONT_PARALLELIZE)
+if(SINSID_SANITIZE)
+  target_compile_options(sinsid_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  target_link_options(sinsid_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+# sinsid_add_component(stage DEPS ...): static library from src/<stage>/*.cpp
+set(SINSID_COMPONENTS "")
+function(sinsid_add_component stage)
+  cmake_parse_arguments(A "" "" "DEPS" ${ARGN})
+  file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/${stage}/*.cpp)
+  if(srcs)
+    add_library(sinsid_${stage} STATIC ${srcs})
+    target_include_directories(sinsid_${stage} PUBLIC ${PROJECT_SOURCE_DIR}/include PRIVATE ${PROJECT_SOURCE_DIR}/src)
+    target_link_libraries(sinsid_${stage} PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json ${A_DEPS} PRIVATE sinsid_flags)
+  else()  # stage not written yet: header-only placeholder target
+    add_library(sinsid_${stage} INTERFACE)
+    target_include_directories(sinsid_${stage} INTERFACE ${PROJECT_SOURCE_DIR}/include)
+    target_link_libraries(sinsid_${stage} INTERFACE Eigen3::Eigen nlohmann_json::nlohmann_json ${A_DEPS})
+  endif()
+  set(SINSID_COMPONENTS ${SINSID_COMPONENTS} sinsid_${stage} PARENT_SCOPE)
+endfunction()
+
+# Stages in data-flow order; each may depend only on earlier ones.
+sinsid_add_component(core DEPS OpenSSL::Crypto)
+sinsid_add_component(io DEPS sinsid_core ${XXHASH_LIBRARY})
+target_include_directories(sinsid_io PRIVATE ${XXHASH_INCLUDE_DIR})
+
+sinsid_add_component(earth DEPS sinsid_core)
+sinsid_add_component(sensor DEPS sinsid_io)
+sinsid_add_component(ins DEPS sinsid_earth sinsid_io)
+sinsid_add_component(sim DEPS sinsid_ins sinsid_earth sinsid_io)
+sinsid_add_component(noise DEPS sinsid_io sinsid_sensor Ceres::ceres)
+
+add_library(sinsid_core_all INTERFACE)
+target_link_libraries(sinsid_core_all INTERFACE ${SINSID_COMPONENTS})
+add_library(sinsid::core ALIAS sinsid_core_all)
+
+add_subdirectory(tools)
+if(BUILD_TESTING)
+  add_subdirectory(tests)
+endif()
+if(SINSID_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+if(SINSID_BUILD_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -1,0 +1,6 @@
+find_package(benchmark REQUIRED)
+file(GLOB bench_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+if(bench_srcs)
+  add_executable(sinsid_bench ${bench_srcs})
+  target_link_libraries(sinsid_bench PRIVATE sinsid::core benchmark::benchmark benchmark::benchmark_main sinsid_flags)
+endif()

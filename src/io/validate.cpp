@@ -1,0 +1,195 @@
+#include "sinsid/io/validate.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+namespace sinsid::io {
+namespace {
+
+std::string Num(double v) {
+  std::ostringstream os;
+  os.precision(10);
+  os << v;
+  return os.str();
+}
+
+const char* kAxis[3] = {"x", "y", "z"};
+
+}  // namespace
+
+Status Reject(Error e, const LoadOptions& opt, LoadReport* report) {
+  if (!opt.tolerant) return e;
+  if (report != nullptr) {
+    report->skipped.push_back(SkippedRecord{e.file, e.line, e.field, e.message});
+  }
+  return {};
+}
+
+Status ImuRecordChecker::Check(const ImuRecord& r, const std::string& file, int64_t line) const {
+  if (has_last_) {
+    if (r.t_ns == last_t_ns_) {
+      return BadInput(file, line, "time", "duplicate time stamp " + Num(NsToS(r.t_ns)) + " s");
+    }
+    if (r.t_ns < last_t_ns_) {
+      return BadInput(file, line, "time",
+                      "time goes backwards: " + Num(NsToS(r.t_ns)) + " s after " +
+                          Num(NsToS(last_t_ns_)) + " s");
+    }
+  }
+  // Increments are judged as rates over the step to the previous sample;
+  // for the first increment no step is known, so only finiteness is checked.
+  const double dt_s = has_last_ ? NsToS(r.t_ns - last_t_ns_) : 0.0;
+  for (int k = 0; k < 3; ++k) {
+    const double g = r.gyro[k];
+    if (!std::isfinite(g)) return BadInput(file, line, std::string("gyro_") + kAxis[k], "not a finite number");
+    double rate = g;
+    if (gs_ == GyroSignal::kAngleIncrement_rad) rate = dt_s > 0 ? g / dt_s : 0.0;
+    if (std::abs(rate) > opt_.max_abs_rate_radps) {
+      return BadInput(file, line, std::string("gyro_") + kAxis[k],
+                      "absurd angular rate " + Num(rate) + " rad/s (limit " +
+                          Num(opt_.max_abs_rate_radps) + ")");
+    }
+    const double a = r.accel[k];
+    if (!std::isfinite(a)) return BadInput(file, line, std::string("accel_") + kAxis[k], "not a finite number");
+    double f = a;
+    if (as_ == AccelSignal::kVelocityIncrement_mps) f = dt_s > 0 ? a / dt_s : 0.0;
+    if (std::abs(f) > opt_.max_abs_specific_force_mps2) {
+      return BadInput(file, line, std::string("accel_") + kAxis[k],
+                      "absurd specific force " + Num(f) + " m/s^2 (limit " +
+                          Num(opt_.max_abs_specific_force_mps2) + ")");
+    }
+  }
+  return {};
+}
+
+Status ImuRecordChecker::CheckTemperature(const ImuTemperature& t, const std::string& file,
+                                          int64_t line) const {
+  for (int k = 0; k < 3; ++k) {
+    for (int s = 0; s < 2; ++s) {
+      const float v = s == 0 ? t.gyro_degC[k] : t.accel_degC[k];
+      const std::string field = std::string(s == 0 ? "gyro_temp_" : "accel_temp_") + kAxis[k];
+      if (!std::isfinite(v)) return BadInput(file, line, field, "not a finite number");
+      if (v < opt_.min_temperature_degC || v > opt_.max_temperature_degC) {
+        return BadInput(file, line, field, "absurd temperature " + Num(v) + " degC");
+      }
+    }
+  }
+  return {};
+}
+
+Status GnssEpochChecker::Check(const GnssEpoch& g, const std::string& file, int64_t line) const {
+  if (has_last_) {
+    if (g.t_ns == last_t_ns_) return BadInput(file, line, "time", "duplicate time stamp " + Num(NsToS(g.t_ns)) + " s");
+    if (g.t_ns < last_t_ns_) {
+      return BadInput(file, line, "time",
+                      "time goes backwards: " + Num(NsToS(g.t_ns)) + " s after " + Num(NsToS(last_t_ns_)) + " s");
+    }
+  }
+  if (!std::isfinite(g.lat_rad) || std::abs(g.lat_rad) > 0.5 * kPi) {
+    return BadInput(file, line, "latitude", "not a latitude: " + Num(g.lat_rad * kRadToDeg) + " deg");
+  }
+  if (!std::isfinite(g.lon_rad) || g.lon_rad < -kPi - 1e-12 || g.lon_rad > 2 * kPi + 1e-12) {
+    return BadInput(file, line, "longitude", "not a longitude: " + Num(g.lon_rad * kRadToDeg) + " deg");
+  }
+  if (!std::isfinite(g.h_m) || g.h_m < opt_.min_height_m || g.h_m > opt_.max_height_m) {
+    return BadInput(file, line, "height", "absurd height " + Num(g.h_m) + " m");
+  }
+  static const char* kEnu[3] = {"e", "n", "u"};
+  for (int k = 0; k < 3; ++k) {
+    if (g.has_velocity) {
+      const double v = g.v_enu_mps[k];
+      if (!std::isfinite(v) || std::abs(v) > opt_.max_abs_velocity_mps) {
+        return BadInput(file, line, std::string("velocity_") + kEnu[k], "absurd velocity " + Num(v) + " m/s");
+      }
+    }
+    const double sp = g.sigma_pos_enu_m[k];
+    if (!std::isfinite(sp) || (sp < 0 && sp != -1.0)) {
+      return BadInput(file, line, std::string("sigma_pos_") + kEnu[k], "invalid standard deviation " + Num(sp));
+    }
+    const double sv = g.sigma_vel_enu_mps[k];
+    if (!std::isfinite(sv) || (sv < 0 && sv != -1.0)) {
+      return BadInput(file, line, std::string("sigma_vel_") + kEnu[k], "invalid standard deviation " + Num(sv));
+    }
+  }
+  return {};
+}
+
+double MedianRateHz(const std::vector<TimeNs>& t_ns) {
+  if (t_ns.size() < 2) return 0.0;
+  std::vector<TimeNs> dt(t_ns.size() - 1);
+  for (size_t i = 1; i < t_ns.size(); ++i) dt[i - 1] = t_ns[i] - t_ns[i - 1];
+  auto mid = dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2);
+  std::nth_element(dt.begin(), mid, dt.end());
+  return *mid > 0 ? 1e9 / static_cast<double>(*mid) : 0.0;
+}
+
+namespace {
+
+void GapsOf(const std::vector<TimeNs>& t, double rate_hz, double factor, const char* stream,
+            std::vector<TimeGap>* out) {
+  if (t.size() < 2) return;
+  if (rate_hz <= 0) rate_hz = MedianRateHz(t);
+  if (rate_hz <= 0) return;
+  const double limit_ns = factor * 1e9 / rate_hz;
+  for (size_t i = 1; i < t.size(); ++i) {
+    if (static_cast<double>(t[i] - t[i - 1]) > limit_ns) {
+      out->push_back(TimeGap{stream, i, t[i - 1], t[i]});
+    }
+  }
+}
+
+}  // namespace
+
+void FindGaps(const Drive& drive, const LoadOptions& opt, LoadReport* report) {
+  std::vector<TimeNs> t(drive.imu.records.size());
+  for (size_t i = 0; i < t.size(); ++i) t[i] = drive.imu.records[i].t_ns;
+  report->imu_gaps.clear();
+  GapsOf(t, drive.meta.imu_rate_hz, opt.gap_factor, "imu", &report->imu_gaps);
+  t.resize(drive.gnss.size());
+  for (size_t i = 0; i < t.size(); ++i) t[i] = drive.gnss[i].t_ns;
+  report->gnss_gaps.clear();
+  GapsOf(t, drive.meta.gnss_rate_hz, opt.gap_factor, "gnss", &report->gnss_gaps);
+}
+
+Status ValidateDrive(const Drive& drive, const std::string& file, const LoadOptions& opt) {
+  const auto& imu = drive.imu;
+  const size_t n = imu.records.size();
+  if (!imu.temperature.empty() && imu.temperature.size() != n) {
+    return BadInput(file, 0, "imu.temperature", "has " + std::to_string(imu.temperature.size()) +
+                                                    " entries for " + std::to_string(n) + " IMU records");
+  }
+  if (!imu.status.empty() && imu.status.size() != n) {
+    return BadInput(file, 0, "imu.status", "has " + std::to_string(imu.status.size()) +
+                                               " entries for " + std::to_string(n) + " IMU records");
+  }
+  ImuRecordChecker ic(LoadOptions{opt}, imu.gyro_signal, imu.accel_signal);
+  for (size_t i = 0; i < n; ++i) {
+    const int64_t rec = static_cast<int64_t>(i);
+    if (Status s = ic.Check(imu.records[i], file + " [imu record " + std::to_string(rec) + "]", 0); !s) return s;
+    if (!imu.temperature.empty()) {
+      if (Status s = ic.CheckTemperature(imu.temperature[i], file + " [imu record " + std::to_string(rec) + "]", 0); !s)
+        return s;
+    }
+    ic.Accept(imu.records[i]);
+  }
+  GnssEpochChecker gc(opt);
+  for (size_t i = 0; i < drive.gnss.size(); ++i) {
+    if (Status s = gc.Check(drive.gnss[i], file + " [gnss epoch " + std::to_string(i) + "]", 0); !s) return s;
+    gc.Accept(drive.gnss[i]);
+  }
+  const auto& m = drive.meta;
+  if (std::abs(m.q_b_s.norm() - 1.0) > 1e-6) {
+    return BadInput(file, 0, "meta.q_b_s", "mounting quaternion is not unit norm");
+  }
+  if (!m.lever_arm_b_m.allFinite() || m.lever_arm_b_m.norm() > 100.0) {
+    return BadInput(file, 0, "meta.lever_arm_b_m", "absurd lever arm");
+  }
+  if (m.timing.present && !(m.timing.coarse_align_start_ns <= m.timing.fine_align_start_ns &&
+                            m.timing.fine_align_start_ns <= m.timing.navigation_start_ns)) {
+    return BadInput(file, 0, "meta.timing", "timing diagram is not ordered coarse <= fine <= navigation");
+  }
+  return {};
+}
+
+}  // namespace sinsid::io
