@@ -28,6 +28,7 @@ find_package(OpenSSL REQUIRED)          # SHA-256 of source files (provenance)
 find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)  # block checksums of the binary drive format
 find_library(XXHASH_LIBRARY xxhash REQUIRED)
 find_package(Threads REQUIRED)
+find_package(ZLIB REQUIRED)               # gzip CSV static records (noise analysis)
 
 # Warnings as errors on our own targets only; never -ffast-math (bitwise determinism).
 add_library(sinsid_flags INTERFACE)
@@ -65,8 +66,11 @@ target_include_directories(sinsid_io PRIVATE ${XXHASH_INCLUDE_DIR})
 sinsid_add_component(earth DEPS sinsid_core)
 sinsid_add_component(sensor DEPS sinsid_io)
 sinsid_add_component(ins DEPS sinsid_earth sinsid_io)
-sinsid_add_component(sim DEPS sinsid_ins sinsid_earth sinsid_io)
-sinsid_add_component(noise DEPS sinsid_io sinsid_sensor Ceres::ceres)
+sinsid_add_component(sim DEPS sinsid_ins sinsid_sensor sinsid_earth sinsid_io)
+sinsid_add_component(filter DEPS sinsid_ins sinsid_earth sinsid_io)
+sinsid_add_component(align DEPS sinsid_filter sinsid_ins sinsid_earth sinsid_io)
+sinsid_add_component(replay DEPS sinsid_align sinsid_filter sinsid_sensor sinsid_ins sinsid_earth sinsid_io)
+sinsid_add_component(noise DEPS sinsid_io sinsid_sensor Ceres::ceres ZLIB::ZLIB)
 
 add_library(sinsid_core_all INTERFACE)
 target_link_libraries(sinsid_core_all INTERFACE ${SINSID_COMPONENTS})
