@@ -60,7 +60,7 @@ endfunction()
 
 # Stages in data-flow order; each may depend only on earlier ones.
 sinsid_add_component(core DEPS OpenSSL::Crypto)
-sinsid_add_component(io DEPS sinsid_core ${XXHASH_LIBRARY})
+sinsid_add_component(io DEPS sinsid_core OpenSSL::Crypto ${XXHASH_LIBRARY})
 target_include_directories(sinsid_io PRIVATE ${XXHASH_INCLUDE_DIR})
 
 sinsid_add_component(earth DEPS sinsid_core)

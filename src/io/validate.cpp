@@ -68,11 +68,10 @@ Status ImuRecordChecker::CheckTemperature(const ImuTemperature& t, const std::st
   for (int k = 0; k < 3; ++k) {
     for (int s = 0; s < 2; ++s) {
       const float v = s == 0 ? t.gyro_degC[k] : t.accel_degC[k];
+      if (std::isfinite(v) && v >= opt_.min_temperature_degC && v <= opt_.max_temperature_degC) continue;
       const std::string field = std::string(s == 0 ? "gyro_temp_" : "accel_temp_") + kAxis[k];
       if (!std::isfinite(v)) return BadInput(file, line, field, "not a finite number");
-      if (v < opt_.min_temperature_degC || v > opt_.max_temperature_degC) {
-        return BadInput(file, line, field, "absurd temperature " + Num(v) + " degC");
-      }
+      return BadInput(file, line, field, "absurd temperature " + Num(v) + " degC");
     }
   }
   return {};
@@ -163,19 +162,24 @@ Status ValidateDrive(const Drive& drive, const std::string& file, const LoadOpti
     return BadInput(file, 0, "imu.status", "has " + std::to_string(imu.status.size()) +
                                                " entries for " + std::to_string(n) + " IMU records");
   }
-  ImuRecordChecker ic(LoadOptions{opt}, imu.gyro_signal, imu.accel_signal);
+  // Locations are formed only on error (no per-record string work on the hot path).
+  auto at = [&file](Status s, const char* what, size_t i) -> Status {
+    Error e = s.error();
+    e.file = file + " [" + what + " " + std::to_string(i) + "]";
+    e.line = 0;
+    return e;
+  };
+  ImuRecordChecker ic(opt, imu.gyro_signal, imu.accel_signal);
   for (size_t i = 0; i < n; ++i) {
-    const int64_t rec = static_cast<int64_t>(i);
-    if (Status s = ic.Check(imu.records[i], file + " [imu record " + std::to_string(rec) + "]", 0); !s) return s;
+    if (Status s = ic.Check(imu.records[i], file, 0); !s) return at(s, "imu record", i);
     if (!imu.temperature.empty()) {
-      if (Status s = ic.CheckTemperature(imu.temperature[i], file + " [imu record " + std::to_string(rec) + "]", 0); !s)
-        return s;
+      if (Status s = ic.CheckTemperature(imu.temperature[i], file, 0); !s) return at(s, "imu record", i);
     }
     ic.Accept(imu.records[i]);
   }
   GnssEpochChecker gc(opt);
   for (size_t i = 0; i < drive.gnss.size(); ++i) {
-    if (Status s = gc.Check(drive.gnss[i], file + " [gnss epoch " + std::to_string(i) + "]", 0); !s) return s;
+    if (Status s = gc.Check(drive.gnss[i], file, 0); !s) return at(s, "gnss epoch", i);
     gc.Accept(drive.gnss[i]);
   }
   const auto& m = drive.meta;

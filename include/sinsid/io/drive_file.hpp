@@ -2,11 +2,12 @@
 // Native binary drive format (.sdrv), version 1, little-endian:
 //
 //   magic "SINSIDRV" | u32 version | u32 header_json_bytes | header JSON |
-//   section* | u64 xxh3 of everything before it
-//   section: char[8] tag | u64 count | u64 bytes | payload | u64 xxh3(payload)
+//   section* | "END     " u64 xxh3(header JSON + section checksums)
+//   (header JSON padded with spaces so that sections start 8-byte aligned)
+//   section: char[8] tag | u64 count | u64 bytes | payload | zero pad to 8 | u64 xxh3(payload)
 //
-// Sections: "IMU_REC " (ImuRecord array, 56 B each), "IMU_TMP " (ImuTemperature),
-// "IMU_STA " (uint16 status), "GNSS_EP " (GnssEpoch, fixed 128-byte records).
+// Sections: "IMU_REC " (ImuRecord array, 56 B each), "IMU_TMP " (ImuTemperature, 24 B),
+// "IMU_STA " (uint16 status), "GNSS_EP " (GnssEpoch as fixed 112-byte records).
 // The header JSON holds the DriveMetadata and the signal representations.
 // Reading is one bulk read per section into the final vectors (no parsing).
 #include <string>
