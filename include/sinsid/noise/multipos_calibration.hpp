@@ -1,0 +1,105 @@
+#pragma once
+// Multi-position static calibration without external equipment (Tedaldi,
+// Pretto, Menegatti, ICRA 2014; the imu_tk procedure):
+//  1. static intervals from the accelerometer window variance, threshold =
+//     multiplier * that of the initial static interval, multipliers 2..10;
+//  2. accelerometer: |K_a^-1 (y - b_a)| = g over the selected samples (Ceres),
+//     keeping the multiplier of least cost;
+//  3. gyro bias = mean over the initial static interval; gyro K_g from
+//     integrating the compensated rates between consecutive static poses and
+//     rotating the gravity direction of one pose into the next.
+//
+// Model (sensor/calibration.hpp): y = K x + b, K = I + diag(sf) + M. Raw
+// counts X map to the nominal SI reading y by RawCountsConversion,
+//   y = (X - offset_counts) / counts_per_si          (per axis),
+// so X = counts_per_si .* (K x + b) + offset_counts. imu_tk's X' = T K (X - B)
+// is the same model with T K = (diag(counts_per_si) K)^-1 and
+// B = counts_per_si .* b + offset_counts (docs/noise.md sec. 4).
+// Accelerometer frame convention (imu_tk's): the body frame has z along the
+// accelerometer z axis and y in the accelerometer y-z plane, so K_a is upper
+// triangular (M(1,0) = M(2,0) = M(2,1) = 0). Gyro K_g is general.
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "sinsid/core/status.hpp"
+#include "sinsid/noise/static_record.hpp"
+#include "sinsid/sensor/calibration.hpp"
+
+namespace sinsid::noise {
+
+struct RawCountsConversion {
+  Vec3 counts_per_si = Vec3::Ones();   ///< counts per (m/s^2) or per (rad/s)
+  Vec3 offset_counts = Vec3::Zero();
+  [[nodiscard]] Vec3 ToSi(const Vec3& X) const { return (X - offset_counts).cwiseQuotient(counts_per_si); }
+};
+nlohmann::json ToJson(const RawCountsConversion& r);
+
+/// A calibration in imu_tk's form: X' = T * diag(K) * (X - B).
+struct ImuTkTriad {
+  Mat3 T = Mat3::Identity();
+  Vec3 K = Vec3::Ones();
+  Vec3 B = Vec3::Zero();
+};
+nlohmann::json ToJson(const ImuTkTriad& t);
+/// Our model + raw conversion -> imu_tk form, and back.
+ImuTkTriad ToImuTk(const sensor::TriadCalibration& c, const RawCountsConversion& raw);
+sensor::TriadCalibration FromImuTk(const ImuTkTriad& t, const RawCountsConversion& raw);
+
+struct MultiPosOptions {
+  double gravity_mps2 = 9.81744;       ///< local gravity magnitude (imu_tk example value)
+  double init_static_duration_s = 50.0;
+  int window = 101;                    ///< detector window (samples)
+  int interval_n_samples = 100;        ///< samples taken from the centre of each interval
+  int min_num_intervals = 12;
+  int threshold_multiplier_min = 2;
+  int threshold_multiplier_max = 10;
+  bool acc_use_means = false;          ///< one residual per interval (mean) instead of per sample
+  bool optimize_gyro_bias = false;
+  /// Raw conversions used for the fit. counts_per_si <= 0 on an accelerometer
+  /// axis: estimated by an axis-aligned ellipsoid fit. The gyro scale must be given.
+  RawCountsConversion acc_raw;
+  RawCountsConversion gyro_raw;
+  /// Re-express the result with counts_per_si = the fitted scale rounded to
+  /// 3 significant digits (keeps sf small); false keeps the given conversion.
+  bool rescale_counts = false;
+  [[nodiscard]] bool IsValid(std::string* why) const;
+};
+
+struct PoseResidual {
+  size_t begin = 0, end = 0;      ///< selected samples [begin, end)
+  double t_begin_s = 0.0, t_end_s = 0.0;
+  Vec3 mean_acc_mps2 = Vec3::Zero();   ///< compensated mean specific force
+  double acc_rms_mps2 = 0.0;           ///< rms of g - |x| over the selected samples
+  Vec3 gyro_residual = Vec3::Zero();   ///< to the next pose: R^T g_i - g_{i+1} (unit vectors); 0 for the last
+};
+
+struct MultiPosResult {
+  sensor::ImuCalibration calibration;  ///< SI, relative to the raw conversions below
+  RawCountsConversion acc_raw, gyro_raw;
+  ImuTkTriad acc_imutk, gyro_imutk;    ///< the same result in imu_tk's form
+  int threshold_multiplier = 0;
+  double acc_cost = 0.0;   ///< 0.5 sum (g - |x|)^2, (m/s^2)^2 (imu_tk's printed residual)
+  double gyro_cost = 0.0;  ///< 0.5 sum |R^T g_i - g_{i+1}|^2
+  std::vector<StaticInterval> intervals;   ///< detected (chosen multiplier)
+  std::vector<StaticInterval> selected;    ///< centred interval_n_samples of each usable interval
+  std::vector<PoseResidual> poses;
+  std::vector<std::pair<int, double>> cost_per_multiplier;  ///< (multiplier, acc cost) tried
+  std::vector<std::string> notes;
+};
+
+/// Acc and gyro series must share the time stamps (same length).
+Expected<MultiPosResult> CalibrateMultiPosition(const TriadSeries& acc, const TriadSeries& gyro,
+                                                const MultiPosOptions& opt);
+
+/// Costs of an imu_tk-form calibration on the selection of `sel` (the same
+/// samples and pose pairs), for an apples-to-apples comparison.
+double AccCostImuTk(const TriadSeries& acc, const MultiPosResult& sel, const ImuTkTriad& acc_cal, double g_mps2);
+double GyroCostImuTk(const TriadSeries& acc, const TriadSeries& gyro, const MultiPosResult& sel,
+                     const ImuTkTriad& acc_cal, const ImuTkTriad& gyro_cal);
+
+/// {"calibration": ToJson(ImuCalibration), "raw_counts": {...}} for the replay config.
+nlohmann::json CalibrationFileJson(const MultiPosResult& r);
+
+}  // namespace sinsid::noise

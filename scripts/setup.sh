@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Idempotent set-up on Debian 12: installs the missing Debian packages, then
+# configures and builds the given CMake preset (default: release).
+# Usage: scripts/setup.sh [release|debug|asan]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+preset="${1:-release}"
+
+# Debian packages (see README "Dependencies" for what each is for).
+pkgs=(build-essential cmake pkg-config git
+      libeigen3-dev libceres-dev libnlopt-cxx-dev libcli11-dev nlohmann-json3-dev
+      libgtest-dev libgmock-dev libbenchmark-dev
+      libssl-dev libxxhash-dev zlib1g-dev
+      python3 python3-jsonschema
+      clang libfuzzer-14-dev)
+missing=()
+for p in "${pkgs[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if ((${#missing[@]})); then
+  echo "setup: installing ${missing[*]}" >&2
+  SUDO=""
+  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+cmake --preset "$preset" >/dev/null
+cmake --build --preset "$preset"

@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# Set up (dependencies, build) and run the whole test suite.
+# Usage: scripts/test.sh [release|asan]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+preset="${1:-release}"
+bash scripts/setup.sh "$preset"
+ctest --preset "$preset"

@@ -1,0 +1,10 @@
+# Noise analysis and static calibration (issue 5).
+foreach(t allan noise_fit static_record multipos noise_data)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_${t}.cpp)
+    set(lbl unit)
+    if(t STREQUAL "noise_data")
+      set(lbl data)
+    endif()
+    sinsid_add_test(test_noise_${t} SOURCES test_${t}.cpp LIBS sinsid_noise ZLIB::ZLIB LABELS ${lbl})
+  endif()
+endforeach()
