@@ -1,0 +1,107 @@
+#pragma once
+// Initial alignment per the paper's timing diagram (section 3): coarse
+// (analytic levelling + gyrocompassing) then fine (Kalman filter on the
+// observations Eq. (4) and Eq. (6) at rest). docs/error-state.md section 7.
+#include <cstdint>
+
+#include <Eigen/Core>
+
+#include "sinsid/core/conventions.hpp"
+#include "sinsid/core/status.hpp"
+#include "sinsid/earth/earth.hpp"
+#include "sinsid/ins/mechanization.hpp"
+
+namespace sinsid::align {
+
+/// Coarse alignment (Titterton & Weston 10.2.1, Groves 14.2.1): at rest
+/// f_b = R_b_n (0, 0, g) and omega_ib_b = R_b_n omega_ie_n, so (TRIAD)
+///   u_b = f_b/|f_b| (Up),  e_b = (omega_ib_b x f_b)/|.| (East),  n_b = u_b x e_b (North),
+///   R_n_b = [e_b n_b u_b]'.
+/// Errors: tilt ~ b_a/g, heading ~ eps_E/(Omega cos lat) (eps_E: east gyro drift).
+/// Returns an error for |f| far from g or an angular rate too small to
+/// define East (near the poles or a broken gyro channel).
+Expected<Quat> CoarseAlign(const Vec3& mean_f_b_mps2, const Vec3& mean_omega_ib_b_radps, double lat_rad);
+
+/// Incremental means for CoarseAlign over the coarse-alignment window.
+struct StaticAccumulator {
+  Vec3 sum_dtheta_b_rad = Vec3::Zero();
+  Vec3 sum_dv_b_mps = Vec3::Zero();
+  double sum_dt_s = 0.0;
+  void Add(const ins::ImuIncrement& inc) {
+    sum_dtheta_b_rad += inc.dtheta_b_rad;
+    sum_dv_b_mps += inc.dv_b_mps;
+    sum_dt_s += inc.dt_s;
+  }
+  [[nodiscard]] Vec3 mean_omega_ib_b_radps() const { return sum_dtheta_b_rad / sum_dt_s; }
+  [[nodiscard]] Vec3 mean_f_b_mps2() const { return sum_dv_b_mps / sum_dt_s; }
+};
+
+struct FineAlignConfig {
+  /// Observation step Delta t_i of Eqs. (4), (6) (the paper: 1 Hz).
+  double step_s = 1.0;
+  Vec3 gyro_arw_rad_per_sqrt_s = Vec3::Constant(0.05 * kDegToRad / 60.0);
+  Vec3 accel_vrw_mps_per_sqrt_s = Vec3::Constant(50e-6 * kStandardGravity_mps2);
+  /// Prior 1-sigma of the residual drifts/biases (sensor frame = body here).
+  Vec3 gyro_bias_sigma_radps = Vec3::Constant(0.2 * kDegPerHToRadPerS);
+  Vec3 accel_bias_sigma_mps2 = Vec3::Constant(100.0 * kUgToMps2);
+  /// Gauss-Markov alpha = 1/tau of drift and bias (Eq. 9); 0 = constant.
+  Vec3 gyro_bias_alpha_per_s = Vec3::Zero();
+  Vec3 accel_bias_alpha_per_s = Vec3::Zero();
+  /// Prior attitude error of the coarse solution (E, N tilt; Up heading).
+  Vec3 initial_att_sigma_rad = Vec3(0.1 * kDegToRad, 0.1 * kDegToRad, 2.0 * kDegToRad);
+  /// Attitude random walk from disturbances at rest (engine, wind, people).
+  double attitude_disturbance_rad_per_sqrt_s = 0.0;
+  /// Observation noise beyond white sensor noise (vibration): added to R.
+  double extra_rate_sigma_radps = 0.0;
+  double extra_accel_sigma_mps2 = 0.0;
+  bool IsValid(std::string* why = nullptr) const;
+};
+
+/// Fine alignment at rest: error state x = [phi_n (3) | db_g_b (3) | db_a_b (3)]
+/// (truth minus estimate; R_n_b_true = Exp(phi) R_n_b_est), attitude held
+/// fixed between observations (the vehicle does not move). Per step:
+///   Eq. (4): z_w = (R_n_b sum dtheta_b - omega_ie_n dt)/dt = omega_ie_n x phi + R_n_b db_g + noise
+///   Eq. (6): z_v = (R_n_b sum dv_b + g_n dt)/dt           =  f_n x phi     + R_n_b db_a + noise
+/// (z_v is the velocity increment of the at-rest SINS over the step; Eq. (5)
+/// is not used: with the attitude held and no position reckoned it carries
+/// no information beyond Eq. (6); the replay can apply it through
+/// EskfT::UpdateGeneric during a mechanized alignment). Closed loop: after
+/// each update the attitude, drift and bias estimates absorb x.
+class FineAlign {
+ public:
+  using Vec9 = Eigen::Matrix<double, 9, 1>;
+  using Mat9 = Eigen::Matrix<double, 9, 9>;
+  static constexpr int kAtt = 0, kGyroBias = 3, kAccelBias = 6;
+
+  FineAlign(const earth::Ellipsoid& ell, const FineAlignConfig& cfg);
+  /// Start from a coarse attitude at a known position (the paper's PIA).
+  Status Reset(const Quat& q_n_b_coarse, double lat_rad, double h_m);
+  /// Feed one raw (calibrated, not drift-corrected) IMU increment; runs an
+  /// update every step_s. Increments are corrected internally with the
+  /// current drift/bias estimates.
+  void Add(const ins::ImuIncrement& inc);
+
+  [[nodiscard]] const Quat& q_n_b() const { return q_n_b_; }
+  [[nodiscard]] const Vec3& gyro_bias_radps() const { return b_g_; }   ///< estimated drift, body
+  [[nodiscard]] const Vec3& accel_bias_mps2() const { return b_a_; }   ///< estimated bias, body
+  [[nodiscard]] const Mat9& P() const { return P_; }                   ///< covariance of x
+  [[nodiscard]] int64_t steps() const { return steps_; }
+  /// Sum of nu' S^-1 nu over all (6-dof) observations, for consistency checks.
+  [[nodiscard]] double sum_d2() const { return sum_d2_; }
+
+ private:
+  void Step();
+
+  earth::Ellipsoid ell_;
+  FineAlignConfig cfg_;
+  Quat q_n_b_ = Quat::Identity();
+  Vec3 b_g_ = Vec3::Zero(), b_a_ = Vec3::Zero();
+  Mat9 P_ = Mat9::Identity();
+  Vec3 omega_ie_n_ = Vec3::Zero(), g_n_ = Vec3::Zero();
+  Vec3 acc_dtheta_b_ = Vec3::Zero(), acc_dv_b_ = Vec3::Zero();
+  double acc_dt_s_ = 0.0;
+  int64_t steps_ = 0;
+  double sum_d2_ = 0.0;
+};
+
+}  // namespace sinsid::align

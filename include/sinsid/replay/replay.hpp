@@ -1,0 +1,115 @@
+#pragma once
+// The replay engine: one deterministic pass of a recorded drive through the
+// SINS software (paper Fig. 1): primary processing -> coarse + fine alignment
+// (timing diagram) -> mechanization -> closed-loop error-state Kalman filter
+// with GNSS aiding, programmed outages -> residuals and circular errors.
+//
+// Replay() is a pure function of (drive, config): no global state, safe to call
+// concurrently on distinct or shared (const) drives from several threads.
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "sinsid/core/status.hpp"
+#include "sinsid/filter/config.hpp"
+#include "sinsid/filter/eskf.hpp"
+#include "sinsid/ins/mechanization.hpp"
+#include "sinsid/io/drive.hpp"
+#include "sinsid/sensor/calibration.hpp"
+#include "sinsid/sensor/primary_processing.hpp"
+
+namespace sinsid::replay {
+
+/// A window in which GNSS is withheld from the filter (still used to score).
+struct OutageWindow {
+  double start_s = 0.0;   ///< drive time base
+  double length_s = 0.0;
+};
+
+struct ReplayConfig {
+  sensor::ImuCalibration calibration;             ///< factory calibration (sensor frame)
+  sensor::PrimaryProcessingConfig primary;        ///< robust filter, smoothing, decimation
+  filter::EskfConfig filter;                      ///< error-state KF (alpha, sigma, gates...)
+  /// Error-state size: 15 (base), 21 (+ scale factors), 33 (+ misalignments),
+  /// 36 (+ lever arm).
+  int states = 15;
+  /// Mechanization frame: "enu" or "wander_azimuth".
+  bool wander_azimuth = false;
+  /// Timing diagram override (seconds on the drive time base); negative: use
+  /// the drive's DriveMetadata::timing, else the first `default_coarse_s`.
+  double coarse_start_s = -1, fine_start_s = -1, navigation_start_s = -1;
+  double default_coarse_s = 60.0;
+  bool fine_alignment = true;
+  std::vector<OutageWindow> outages;
+  /// Programmed outages: one of length_s every period_s, the first starting
+  /// period_s after the start of navigation (0: none).
+  double outage_every_period_s = 0.0, outage_every_length_s = 0.0;
+  /// nav.csv rows per second (every navigation epoch when <= 0).
+  double nav_output_rate_hz = 10.0;
+
+  bool IsValid(std::string* why) const;
+};
+
+Expected<ReplayConfig> ReplayConfigFromJson(const nlohmann::json& j, const std::string& where);
+nlohmann::json ToJson(const ReplayConfig& c);
+
+/// One output row of nav.csv.
+struct NavRow {
+  double t_s, lat_deg, lon_deg, h_m, ve_mps, vn_mps, vu_mps, heading_deg, pitch_deg, roll_deg;
+};
+/// Sensor-error estimates with 1-sigma, at each GNSS epoch (Figs. 10-13).
+struct SensorEstimateRow {
+  double t_s;
+  Vec3 gyro_drift_deg_per_h, gyro_drift_sigma_deg_per_h;
+  Vec3 accel_bias_ug, accel_bias_sigma_ug;
+};
+struct InnovationRow {
+  double t_s;
+  int kind;  ///< 0 position (m), 1 velocity (m/s)
+  int outcome;  ///< filter::UpdateOutcome
+  Vec3 nu;  ///< GNSS minus INS, ENU
+  Vec3 normalized;  ///< nu_i / sqrt(S_ii)
+  double d2;
+};
+struct OutageResult {
+  double start_s = 0, length_s = 0;
+  double end_circular_error_m = 0, max_circular_error_m = 0;
+  Vec3 end_velocity_error_enu_mps = Vec3::Zero();  ///< INS minus GNSS
+  int gnss_epochs = 0;
+};
+struct AlignmentResult {
+  double coarse_heading_deg = 0, coarse_pitch_deg = 0, coarse_roll_deg = 0;
+  double heading_deg = 0, pitch_deg = 0, roll_deg = 0;  ///< after fine alignment
+  Vec3 gyro_drift_deg_per_h = Vec3::Zero();
+  Vec3 accel_bias_ug = Vec3::Zero();
+  double navigation_start_s = 0;
+};
+
+struct ReplayResult {
+  std::vector<NavRow> nav;
+  std::vector<SensorEstimateRow> sensor_estimates;
+  std::vector<InnovationRow> innovations;
+  std::vector<OutageResult> outages;
+  std::vector<sensor::FaultEvent> faults;
+  sensor::FaultCounts fault_counts;
+  filter::FilterStats filter_stats;
+  AlignmentResult alignment;
+  /// Innovation likelihood: sum of nu' S^-1 nu + ln det S over applied GNSS updates.
+  double innovation_objective = 0.0;
+  double rms_position_innovation_m = 0.0, rms_velocity_innovation_mps = 0.0;
+  double outage_ds_rms_m = 0.0, outage_ds_max_m = 0.0;
+  int64_t nav_epochs = 0;
+};
+
+/// Run one replay. Errors: invalid config (names the key), drive without IMU
+/// data or without a position for alignment, numerical failure.
+Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config);
+
+/// Write nav.csv, sensor_estimates.csv, innovations.csv, faults.csv,
+/// summary.json and config.resolved.json into `dir` (created; existing files
+/// are replaced only with `overwrite`).
+Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const io::Drive& drive,
+                          const std::string& dir, bool overwrite, double wall_time_s);
+
+}  // namespace sinsid::replay

@@ -1,0 +1,367 @@
+#pragma once
+// Primary processing of sensor signals ("Replay engine" issue §2; paper §2,
+// list of primary-processing procedures): per-channel robust digital filter
+// (predictive chi-square check, windowed chi-square / omega-square
+// goodness-of-fit test, localization and counteraction of malfunctions,
+// optional recurrent smoothing), calibration compensation with thermal terms,
+// mounting rotation, and decimation from the raw rate to the navigation rate
+// with coning and sculling terms formed at the raw rate.
+// Equations and design notes: docs/primary-processing.md (cited as PP §n).
+//
+// Hot path: PrimaryProcessor::Push() does no heap allocation (the fault log
+// is reserved to its cap at construction) and no virtual dispatch; the
+// result is a deterministic function of the input sequence and the config.
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "sinsid/core/conventions.hpp"
+#include "sinsid/core/status.hpp"
+#include "sinsid/core/time.hpp"
+#include "sinsid/ins/mechanization.hpp"
+#include "sinsid/io/drive.hpp"
+#include "sinsid/sensor/calibration.hpp"
+#include "sinsid/sensor/statistics.hpp"
+
+namespace sinsid::sensor {
+
+/// Channels 0..5: gyro x, y, z, accel x, y, z (sensor axes s).
+inline constexpr int kNumChannels = 6;
+/// Channel index used in fault events that concern the whole IMU (time gaps).
+inline constexpr uint8_t kImuChannel = 6;
+/// "gyro_x", ..., "accel_z", "imu".
+const char* ChannelName(int channel);
+
+enum class FaultType : uint8_t {
+  kSpike = 0,          ///< isolated large predictive residual (chi-square test)
+  kStuck = 1,          ///< output constant (within tolerance) over >= min samples
+  kDropout = 2,        ///< missing sample: time gap, status-invalid or non-finite value
+  kSaturation = 3,     ///< value at the configured limit
+  kStep = 4,           ///< persistent level change (CUSUM, or persistent outliers)
+  kGoodnessOfFit = 5,  ///< window of residuals rejected by the chi2 / omega2 test
+  kTimeOrder = 6,      ///< non-increasing time stamp (sample dropped)
+};
+inline constexpr int kNumFaultTypes = 7;
+const char* FaultTypeName(FaultType t);
+
+/// Configured reaction to a localized malfunction.
+enum class Counteraction : uint8_t {
+  kReplaceByPrediction,  ///< use the local predictor's value
+  kHoldLastGood,         ///< exclude the sample: hold the last accepted value
+  kFlagOnly,             ///< keep the value (replaced by the prediction only if non-finite)
+};
+/// What was done, as recorded in the fault log.
+enum class FaultAction : uint8_t {
+  kFlagged,               ///< logged only
+  kReplacedByPrediction,
+  kHeldLastGood,
+  kPredictorReset,        ///< large step: predictor re-initialized at the new level
+  kSampleDropped,         ///< whole record ignored (time order)
+  kBridged,               ///< time gap: the increment spans the gap (PP §5.4)
+};
+const char* FaultActionName(FaultAction a);
+
+enum class PredictorModel : uint8_t { kLocalLevel, kLocalTrend };
+enum class SmootherStructure : uint8_t {
+  kExponential,  ///< order 1: simple exponential; order 2: Brown's double exponential
+  kKalman,       ///< steady-state Kalman: order 1 local level, order 2 local linear trend
+};
+enum class RateIntegration : uint8_t {
+  kTrapezoid,    ///< dtheta = (omega_prev + omega) dt / 2
+  kRectangular,  ///< dtheta = omega dt (sample at the end of the interval)
+};
+enum class ConingSculling : uint8_t {
+  kNone,                 ///< plain sums (for a mechanization with its own corrections)
+  kMultiSample,          ///< 0.5 sum alpha_{l-1} x dalpha_l, ... (PP §6, eq. 6.3 without 1/6 terms)
+  kMultiSamplePrevious,  ///< Savage's form with the (1/6) previous-increment terms (PP §6, default)
+};
+
+/// Options of the primary processing. Every stage can be switched off. SI in
+/// the struct; human units only in the JSON keys, converted on load (see
+/// schemas/primary-processing.schema.json and PP §8 for the key list).
+struct PrimaryProcessingConfig {
+  struct Calibration {
+    bool enabled = true;  ///< compensate bias, scale factor, misalignment, thermal terms
+    /// K(T)^-1 and b(T) are re-evaluated when an axis temperature moved by
+    /// more than this since the last evaluation (0: on every change).
+    double temperature_update_threshold_degC = 0.05;
+  } calibration;
+
+  /// Master switch of the robust digital filter (all detectors below).
+  bool robust_filter_enabled = true;
+
+  struct Predictor {
+    PredictorModel model = PredictorModel::kLocalTrend;
+    double alpha = 0.1;    ///< level gain (alpha-beta filter; PP §3.1)
+    double beta = 0.005;   ///< slope gain (local trend only); ~alpha^2/(2-alpha) is critically damped
+    /// During a fault the predictor coasts; its slope is multiplied by this each sample.
+    double slope_decay_during_fault = 0.9;
+    int warmup_samples = 200;                ///< no predictive tests before this many accepted samples
+    double noise_scale_time_constant_s = 1.0; ///< EWMA time constant of the robust noise scale
+    double noise_scale_clip_sigma = 3.0;     ///< Huber clipping of squared residuals (PP §3.2)
+    double gyro_noise_floor_radps = 1e-4 * kDegToRad;  ///< lower bound of the gyro residual scale (JSON: _deg_per_s)
+    double accel_noise_floor_mps2 = 1e-5;      ///< lower bound of the accel residual scale
+  } predictor;
+
+  struct Spike {
+    bool enabled = true;
+    double false_alarm_probability = 1e-6;   ///< per sample, chi-square(1) test (PP §3.3)
+    int max_length_samples = 2;              ///< longer runs of outliers are a step
+    Counteraction action = Counteraction::kReplaceByPrediction;
+  } spike;
+
+  struct Stuck {
+    bool enabled = true;
+    int min_samples = 20;
+    double gyro_tolerance_radps = 0.0;      ///< |y - y_ref| <= tol counts as equal (0: exact; JSON: _deg_per_s)
+    double accel_tolerance_mps2 = 0.0;
+    Counteraction action = Counteraction::kReplaceByPrediction;
+  } stuck;
+
+  struct Dropout {
+    bool enabled = true;
+    double gap_factor = 1.5;  ///< a step > gap_factor / raw rate is a gap
+    Counteraction action = Counteraction::kReplaceByPrediction;  ///< for invalid / non-finite samples
+  } dropout;
+
+  struct Saturation {
+    bool enabled = true;
+    double gyro_limit_radps = 0.0;   ///< |omega| >= limit (1 - margin) is saturated; 0: no limit (JSON: _deg_per_s)
+    double accel_limit_mps2 = 0.0;   ///< 0: no limit (JSON: accel_limit_g, standard g)
+    double relative_margin = 1e-9;
+    Counteraction action = Counteraction::kReplaceByPrediction;
+  } saturation;
+
+  struct Step {
+    bool enabled = true;
+    double cusum_drift_sigma = 0.5;      ///< k of the two-sided CUSUM on normalized residuals
+    double cusum_threshold_sigma = 15.0; ///< h
+  } step;
+
+  struct GoodnessOfFit {
+    bool enabled = true;
+    int window_samples = 1000;
+    int bins = 32;                         ///< equiprobable under N(0,1), 2..64
+    double false_alarm_probability = 1e-4; ///< per window, split equally over chi2 and omega2
+  } gof;
+
+  struct Smoothing {
+    bool enabled = false;  ///< off by default: see PP §4 (smoothing delays navigation increments)
+    SmootherStructure structure = SmootherStructure::kExponential;
+    int order = 1;                   ///< 1 or 2
+    double alpha = 0.05;             ///< exponential smoothing constant
+    double q_over_r_level = 1e-3;    ///< Kalman: level process / measurement noise variance ratio
+    double q_over_r_slope = 1e-7;    ///< Kalman order 2: slope process / measurement variance ratio
+    bool apply_to_navigation = false;  ///< feed the smoothed signal to the decimation
+  } smoothing;
+
+  struct Decimation {
+    double nav_rate_hz = 100.0;  ///< raw rate / nav rate must be an integer
+    RateIntegration rate_integration = RateIntegration::kTrapezoid;
+    ConingSculling coning_sculling = ConingSculling::kMultiSamplePrevious;
+  } decimation;
+
+  struct FaultLog {
+    int64_t capacity = 10000;  ///< events beyond the cap are counted, not stored
+  } fault_log;
+
+  /// Checks ranges; on failure writes the offending key and reason to *why (may be null).
+  bool IsValid(std::string* why) const;
+};
+
+/// Parse a config object; missing keys keep their defaults; errors name the
+/// key (e.g. "spike.false_alarm_probability") and `where` is the file/context.
+Expected<PrimaryProcessingConfig> PrimaryProcessingConfigFromJson(const nlohmann::json& j,
+                                                                  const std::string& where);
+/// The resolved config with edge units (echo of what was used).
+nlohmann::json ToJson(const PrimaryProcessingConfig& c);
+
+/// Properties of the recorded stream (from the drive, not from the user config).
+struct ImuStreamInfo {
+  io::GyroSignal gyro_signal = io::GyroSignal::kAngularRate_radps;
+  io::AccelSignal accel_signal = io::AccelSignal::kSpecificForce_mps2;
+  double raw_rate_hz = 0.0;       ///< nominal raw sample rate
+  Quat q_b_s = Quat::Identity();  ///< mounting, v_b = q_b_s * v_s
+  /// From a drive: meta.imu_rate_hz, or the median rate of the records when it is 0.
+  static ImuStreamInfo FromDrive(const io::Drive& drive);
+};
+
+struct FaultEvent {
+  TimeNs t_ns = 0;              ///< time of the first affected sample
+  int64_t sample_index = 0;     ///< index (0-based, in Push order) of the first affected sample
+  int64_t duration_samples = 1; ///< affected samples (updated while the episode lasts)
+  uint8_t channel = 0;          ///< 0..5 (ChannelName) or kImuChannel
+  FaultType type = FaultType::kSpike;
+  FaultAction action = FaultAction::kFlagged;
+  double statistic = 0.0;       ///< test statistic at detection (see PP §5 per type)
+  double threshold = 0.0;       ///< its threshold
+};
+
+struct FaultCounts {
+  std::array<int64_t, kNumFaultTypes> episodes{};  ///< detections per type
+  std::array<int64_t, kNumFaultTypes> samples{};   ///< affected samples per type
+  std::array<std::array<int64_t, kNumFaultTypes>, kNumChannels + 1> episodes_by_channel{};
+  int64_t not_logged = 0;  ///< detections beyond the log capacity
+  [[nodiscard]] int64_t total_episodes() const;
+};
+
+/// One navigation-rate interval (t_prev, t] in the body frame.
+struct NavIncrement {
+  /// Compensated increment for a first-order update: dtheta_b_rad is the
+  /// rotation vector phi of b(t) w.r.t. b(t_prev) (alpha + coning), dv_b_mps is
+  /// the specific-force velocity increment resolved in b(t_prev)
+  /// (v + rotation compensation + sculling), PP eq. (6.4). With
+  /// ConingSculling::kNone they are the plain sums.
+  ins::ImuIncrement increment;
+  Vec3 sum_dtheta_b_rad = Vec3::Zero();  ///< alpha_m: plain sum of raw angle increments
+  Vec3 sum_dv_b_mps = Vec3::Zero();      ///< v_m: plain sum of raw velocity increments
+  Vec3 coning_b_rad = Vec3::Zero();      ///< beta_m
+  Vec3 rotation_b_mps = Vec3::Zero();    ///< 0.5 alpha_m x v_m + (1/6) alpha_m x (alpha_m x v_m)
+  Vec3 sculling_b_mps = Vec3::Zero();    ///< dv_scul_m
+  uint32_t raw_samples = 0;              ///< raw sub-intervals summed
+  uint32_t faulty_samples = 0;           ///< raw samples with any channel replaced/held/flagged
+  uint8_t fault_channel_mask = 0;        ///< bit c: channel c faulty in the interval
+  bool contains_gap = false;             ///< a time gap was bridged in the interval
+};
+
+/// Per-raw-sample diagnostic output (Figs. 8-9 of the paper: raw and smoothed
+/// signals), sensor frame, rate-equivalent units (rad/s, m/s^2).
+struct RawSampleDiagnostic {
+  TimeNs t_ns = 0;
+  int64_t sample_index = -1;
+  std::array<double, kNumChannels> raw{};        ///< as recorded, divided by dt for increments
+  std::array<double, kNumChannels> predicted{};  ///< local predictor
+  std::array<double, kNumChannels> cleaned{};    ///< after counteraction
+  std::array<double, kNumChannels> smoothed{};   ///< recurrent smoother (= cleaned when off)
+  std::array<double, kNumChannels> z{};          ///< normalized predictive residual
+  std::array<int8_t, kNumChannels> fault{};      ///< FaultType of the sample, -1 none
+};
+
+namespace internal {
+/// Per-channel state of the robust filter and the smoother (fixed size).
+struct ChannelState {
+  double level = 0.0, slope = 0.0;  // predictor
+  double var = 0.0, inv_scale = 0.0;  // robust residual variance and 1/scale
+  double cusum_pos = 0.0, cusum_neg = 0.0;
+  int64_t cusum_pos_start = 0, cusum_neg_start = 0;  // onset estimates (last zero)
+  TimeNs cusum_pos_t_ns = 0, cusum_neg_t_ns = 0;
+  double snap_level = 0.0, snap_slope = 0.0, snap_var = 0.0;  // predictor at the start of a constant run
+  double stuck_ref = 0.0;
+  TimeNs stuck_start_t_ns = 0;
+  int64_t stuck_start_index = 0;
+  int64_t stuck_run = 0;
+  int64_t n_accepted = 0;
+  int outlier_run = 0;
+  double last_good = 0.0;
+  double s1 = 0.0, s2 = 0.0;  // smoother states
+  bool smoother_init = false;
+  bool init = false;
+  int64_t open_event = -1;   // index into the log of the open episode, -1 none / not stored
+  int8_t open_type = -1;     // FaultType of the open episode
+  uint32_t gof_n = 0;
+  int64_t gof_start_index = 0;
+  TimeNs gof_start_t_ns = 0;
+  std::array<uint32_t, kMaxGofBins> gof_counts{};
+};
+/// Calibration + mounting of one triad, evaluated at the cached temperatures.
+struct TriadCompensation {
+  Mat3 A = Mat3::Identity();  // R_b_s * K(T)^-1
+  Vec3 b = Vec3::Zero();      // b(T) in rate units (sensor frame)
+  std::array<double, 3> T_degC{};
+  bool valid = false;
+};
+}  // namespace internal
+
+class PrimaryProcessor {
+ public:
+  /// Validates the config against the stream (integer decimation factor,
+  /// raw rate > 0); errors name the config key.
+  static Expected<PrimaryProcessor> Create(const PrimaryProcessingConfig& config,
+                                           const ImuStreamInfo& stream,
+                                           const ImuCalibration& calibration);
+
+  /// Process one raw record. `temperature` may be null (the last temperatures
+  /// are kept; initially the calibration's reference temperatures); `status`
+  /// holds io::ImuStatusBits. Returns true and fills *out when a
+  /// navigation-rate interval is complete. The first record only initializes
+  /// (its increment covers an unknown interval).
+  bool Push(const io::ImuRecord& record, const io::ImuTemperature* temperature, uint16_t status,
+            NavIncrement* out);
+  /// Emit the partial interval accumulated since the last output, if any.
+  bool Flush(NavIncrement* out);
+  /// Back to the state after Create (log and counts cleared; no reallocation).
+  void Reset();
+  /// Replace the calibration (e.g. between identification iterations); call Reset() too.
+  void SetCalibration(const ImuCalibration& calibration);
+
+  /// Whole series: Reset(), Push every record, Flush; `out` is cleared and reserved.
+  /// Returns an error when temperature/status sizes do not match the records.
+  Status ProcessSeries(const io::ImuSeries& series, std::vector<NavIncrement>* out);
+
+  [[nodiscard]] const std::vector<FaultEvent>& fault_log() const { return log_; }
+  [[nodiscard]] const FaultCounts& fault_counts() const { return counts_; }
+  [[nodiscard]] const RawSampleDiagnostic& last_sample() const { return diag_; }
+  [[nodiscard]] const PrimaryProcessingConfig& config() const { return cfg_; }
+  [[nodiscard]] int decimation_factor() const { return decimation_factor_; }
+  /// chi-square(1) threshold on z^2 of the spike test, and the GoF thresholds.
+  [[nodiscard]] double spike_threshold_z2() const { return spike_z2_; }
+  [[nodiscard]] double gof_chi2_threshold() const { return gof_chi2_thr_; }
+  [[nodiscard]] double gof_omega2_threshold() const { return gof_omega2_thr_; }
+
+ private:
+  PrimaryProcessor() = default;
+  void Init();
+  void UpdateCompensation(int triad, const float* T_degC, bool force);
+  double FilterChannel(int c, double y, double u, bool invalid, bool gap, TimeNs t_ns,
+                       int64_t index, double* predicted, int8_t* fault);
+  double Smooth(int c, double x);
+  void OpenEpisode(int c, FaultType type, FaultAction action, TimeNs t_ns, int64_t index,
+                   int64_t duration, double statistic, double threshold);
+  int64_t LogEvent(const FaultEvent& e);
+  FaultAction ActionOf(Counteraction a) const;
+  void EmitInterval(TimeNs t_ns, NavIncrement* out);
+
+  PrimaryProcessingConfig cfg_;
+  ImuStreamInfo stream_;
+  ImuCalibration calibration_;
+  Mat3 R_b_s_ = Mat3::Identity();
+
+  // Constants derived at construction.
+  int decimation_factor_ = 1;
+  TimeNs nominal_dt_ns_ = 0;
+  TimeNs gap_threshold_ns_ = 0;
+  double spike_z2_ = 0.0;
+  double lambda_scale_ = 0.0;      // EWMA weight of the noise scale
+  double clip2_ = 9.0;             // clip^2
+  double inv_kappa_ = 1.0;         // Gaussian consistency of the clipped variance
+  double gof_chi2_thr_ = 0.0, gof_omega2_thr_ = 0.0;
+  double smooth_k1_ = 0.0, smooth_k2_ = 0.0;  // steady-state gains
+  std::array<double, kNumChannels> stuck_tol_{};   // in recorded units
+  std::array<double, kNumChannels> sat_limit_{};   // rate units; inf when off
+  std::array<double, kNumChannels> var_floor_{};
+  NormalBinning binning_;
+
+  // State.
+  std::array<internal::ChannelState, kNumChannels> ch_{};
+  std::array<internal::TriadCompensation, 2> comp_{};
+  bool has_prev_ = false;
+  TimeNs t_prev_ns_ = 0;
+  TimeNs interval_start_ns_ = 0;
+  int64_t sample_index_ = 0;
+  Vec3 omega_prev_b_ = Vec3::Zero(), f_prev_b_ = Vec3::Zero();
+  // Decimation accumulators (PP §6).
+  Vec3 alpha_ = Vec3::Zero(), v_ = Vec3::Zero(), beta_ = Vec3::Zero(), scul_ = Vec3::Zero();
+  Vec3 dalpha_prev_ = Vec3::Zero(), dv_prev_ = Vec3::Zero();
+  uint32_t n_in_interval_ = 0, faulty_in_interval_ = 0;
+  uint8_t mask_in_interval_ = 0;
+  bool gap_in_interval_ = false;
+
+  std::vector<FaultEvent> log_;
+  FaultCounts counts_;
+  RawSampleDiagnostic diag_;
+};
+
+}  // namespace sinsid::sensor

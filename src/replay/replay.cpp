@@ -1,0 +1,318 @@
+// Replay engine, see include/sinsid/replay/replay.hpp and docs/replay.md.
+#include "sinsid/replay/replay.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "sinsid/align/align.hpp"
+#include "sinsid/earth/earth.hpp"
+#include "sinsid/filter/eskf.hpp"
+
+namespace sinsid::replay {
+namespace {
+
+struct Timing {
+  TimeNs coarse_ns, fine_ns, nav_ns;
+};
+
+Timing ResolveTiming(const io::Drive& d, const ReplayConfig& c) {
+  const TimeNs t0 = d.imu.records.front().t_ns;
+  Timing t{t0, t0 + SToNs(c.default_coarse_s), t0 + SToNs(c.default_coarse_s)};
+  if (d.meta.timing.present) {
+    t = {d.meta.timing.coarse_align_start_ns, d.meta.timing.fine_align_start_ns, d.meta.timing.navigation_start_ns};
+  }
+  if (c.coarse_start_s >= 0) t.coarse_ns = SToNs(c.coarse_start_s);
+  if (c.fine_start_s >= 0) t.fine_ns = SToNs(c.fine_start_s);
+  if (c.navigation_start_s >= 0) t.nav_ns = SToNs(c.navigation_start_s);
+  if (!c.fine_alignment) t.nav_ns = t.fine_ns;
+  return t;
+}
+
+bool InWindow(const std::vector<OutageWindow>& w, TimeNs t_ns, size_t* idx) {
+  const double t = NsToS(t_ns);
+  for (size_t i = 0; i < w.size(); ++i) {
+    if (t >= w[i].start_s && t < w[i].start_s + w[i].length_s) {
+      *idx = i;
+      return true;
+    }
+  }
+  return false;
+}
+
+NavRow MakeRow(const ins::NavState& s) {
+  const EulerAngles e = EulerFrom_R_n_b(s.q_n_b.toRotationMatrix());
+  return NavRow{NsToS(s.t_ns), s.lat_rad * kRadToDeg, s.lon_rad * kRadToDeg, s.h_m,
+                s.v_n_mps.x(), s.v_n_mps.y(), s.v_n_mps.z(),
+                e.heading_rad * kRadToDeg, e.pitch_rad * kRadToDeg, e.roll_rad * kRadToDeg};
+}
+
+/// The GNSS fix moved to time t_ns with its own velocity (the fix and the
+/// navigation epoch differ by less than one navigation interval).
+io::GnssEpoch ShiftFix(const earth::Ellipsoid& ell, const io::GnssEpoch& g, TimeNs t_ns) {
+  io::GnssEpoch s = g;
+  if (!g.has_velocity || t_ns == g.t_ns) return s;
+  const double dt = NsToS(t_ns - g.t_ns);
+  const earth::Radii r = earth::RadiiOfCurvature(ell, g.lat_rad);
+  s.lat_rad += g.v_enu_mps.y() * dt / (r.R_meridian_m + g.h_m);
+  s.lon_rad += g.v_enu_mps.x() * dt / ((r.R_prime_vertical_m + g.h_m) * std::cos(g.lat_rad));
+  s.h_m += g.v_enu_mps.z() * dt;
+  s.t_ns = t_ns;
+  return s;
+}
+
+template <int N>
+Status Run(const io::Drive& d, const ReplayConfig& c, ReplayResult* out) {
+  using Kf = filter::EskfT<N>;
+  using L = typename Kf::Layout;
+  const earth::Ellipsoid ell = earth::Ellipsoid::Wgs84();
+  const Timing tm = ResolveTiming(d, c);
+
+  auto pp = sensor::PrimaryProcessor::Create(c.primary, sensor::ImuStreamInfo::FromDrive(d), c.calibration);
+  if (!pp) return pp.error();
+
+  // Initial position: the initial-alignment position (PIA), else the first fix.
+  io::GeodeticPosition pia;
+  if (d.meta.initial_alignment_position) {
+    pia = *d.meta.initial_alignment_position;
+  } else if (!d.gnss.empty()) {
+    pia = {d.gnss.front().lat_rad, d.gnss.front().lon_rad, d.gnss.front().h_m};
+  } else {
+    return BadInput(d.meta.name, 0, "initial_alignment_position", "drive has neither an alignment position nor GNSS");
+  }
+
+  // Outage windows: explicit plus programmed.
+  std::vector<OutageWindow> windows = c.outages;
+  if (c.outage_every_period_s > 0 && c.outage_every_length_s > 0) {
+    const double t_end = NsToS(d.imu.records.back().t_ns);
+    for (double s = NsToS(tm.nav_ns) + c.outage_every_period_s; s + c.outage_every_length_s <= t_end;
+         s += c.outage_every_period_s) {
+      windows.push_back({s, c.outage_every_length_s});
+    }
+  }
+  std::sort(windows.begin(), windows.end(), [](auto& a, auto& b) { return a.start_s < b.start_s; });
+  out->outages.resize(windows.size());
+  for (size_t i = 0; i < windows.size(); ++i) out->outages[i] = {windows[i].start_s, windows[i].length_s, 0, 0, Vec3::Zero(), 0};
+
+  ins::Mechanization mech(ell, ins::IntegrationMethod::kFirstOrder,
+                          c.wander_azimuth ? ins::NavFrame::WanderAzimuth() : ins::NavFrame::Enu());
+  Kf kf(ell);
+  filter::EskfConfig fcfg = c.filter;
+  fcfg.R_b_s = d.meta.q_b_s.toRotationMatrix();
+  fcfg.lever_arm_b_m = d.meta.lever_arm_b_m;
+
+  enum class Phase { kCoarse, kFine, kNav } phase = Phase::kCoarse;
+  align::StaticAccumulator coarse;
+  align::FineAlignConfig fa_cfg;
+  fa_cfg.gyro_arw_rad_per_sqrt_s = fcfg.gyro_arw_rad_per_sqrt_s;
+  fa_cfg.accel_vrw_mps_per_sqrt_s = fcfg.accel_vrw_mps_per_sqrt_s;
+  fa_cfg.gyro_bias_sigma_radps = fcfg.gyro_bias.sigma;
+  fa_cfg.accel_bias_sigma_mps2 = fcfg.accel_bias.sigma;
+  fa_cfg.gyro_bias_alpha_per_s = fcfg.gyro_bias.alpha_per_s;
+  fa_cfg.accel_bias_alpha_per_s = fcfg.accel_bias.alpha_per_s;
+  align::FineAlign fine(ell, fa_cfg);
+  size_t gi = 0;  // next GNSS epoch
+  const TimeNs out_step_ns = c.nav_output_rate_hz > 0 ? SToNs(1.0 / c.nav_output_rate_hz) : 0;
+  TimeNs next_out_ns = tm.nav_ns;
+  double sum_pos2 = 0, sum_vel2 = 0;
+  int64_t n_pos = 0, n_vel = 0;
+  ins::NavState nav;
+  const auto& recs = d.imu.records;
+  const bool has_t = !d.imu.temperature.empty(), has_st = !d.imu.status.empty();
+  out->nav.reserve(static_cast<size_t>(std::max(0.0, NsToS(recs.back().t_ns - tm.nav_ns)) *
+                                       std::max(c.nav_output_rate_hz, 1.0)) + 16);
+
+  auto euler_deg = [](const Quat& q, double* h, double* p, double* r) {
+    const EulerAngles e = EulerFrom_R_n_b(q.toRotationMatrix());
+    *h = e.heading_rad * kRadToDeg, *p = e.pitch_rad * kRadToDeg, *r = e.roll_rad * kRadToDeg;
+  };
+  // End of the coarse window: TRIAD leveling + gyrocompassing (align::CoarseAlign).
+  auto end_coarse = [&]() -> Status {
+    if (coarse.sum_dt_s <= 0) return BadInput(d.meta.name, 0, "timing", "coarse-alignment window holds no IMU data");
+    auto q = align::CoarseAlign(coarse.mean_f_b_mps2(), coarse.mean_omega_ib_b_radps(), pia.lat_rad);
+    if (!q) return q.error();
+    euler_deg(*q, &out->alignment.coarse_heading_deg, &out->alignment.coarse_pitch_deg, &out->alignment.coarse_roll_deg);
+    return fine.Reset(*q, pia.lat_rad, pia.h_m);
+  };
+  // Start of navigation: the fine-alignment attitude, drifts, biases and their
+  // covariance initialise the mechanization and the navigation filter.
+  auto start_navigation = [&](TimeNs t_ns) -> Status {
+    nav.t_ns = t_ns;
+    nav.q_n_b = fine.q_n_b();
+    nav.v_n_mps.setZero();
+    nav.lat_rad = pia.lat_rad;
+    nav.lon_rad = pia.lon_rad;
+    nav.h_m = pia.h_m;
+    euler_deg(nav.q_n_b, &out->alignment.heading_deg, &out->alignment.pitch_deg, &out->alignment.roll_deg);
+    const Mat3 R_s_b = fcfg.R_b_s.transpose();
+    filter::SensorErrors s0;
+    s0.gyro_bias_radps = R_s_b * fine.gyro_bias_radps();   // FineAlign works in b, the filter in s
+    s0.accel_bias_mps2 = R_s_b * fine.accel_bias_mps2();
+    out->alignment.gyro_drift_deg_per_h = s0.gyro_bias_radps / kDegPerHToRadPerS;
+    out->alignment.accel_bias_ug = s0.accel_bias_mps2 / kUgToMps2;
+    mech.Reset(nav);
+    if (Status s = kf.Reset(fcfg, nav, s0); !s) return s;
+    if (c.fine_alignment && fine.steps() > 0) {
+      typename Kf::MatN P = kf.P();
+      const auto& Pf = fine.P();
+      const int idx[3] = {L::kAtt, L::kGyroBias, L::kAccelBias};
+      for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) {
+          Mat3 blk = Pf.template block<3, 3>(3 * i, 3 * j);
+          if (i > 0) blk = R_s_b * blk;  // sensor-error blocks to s
+          if (j > 0) blk = blk * R_s_b.transpose();
+          P.template block<3, 3>(idx[i], idx[j]) = blk;
+        }
+      }
+      kf.SetCovariance(P);
+    }
+    return {};
+  };
+  auto record_estimates = [&](TimeNs t_ns) {
+    const auto& s = kf.sensor_errors();
+    const auto& P = kf.P();
+    SensorEstimateRow row;
+    row.t_s = NsToS(t_ns);
+    for (int k = 0; k < 3; ++k) {
+      row.gyro_drift_deg_per_h[k] = s.gyro_bias_radps[k] / kDegPerHToRadPerS;
+      row.gyro_drift_sigma_deg_per_h[k] = std::sqrt(std::max(0.0, P(L::kGyroBias + k, L::kGyroBias + k))) / kDegPerHToRadPerS;
+      row.accel_bias_ug[k] = s.accel_bias_mps2[k] / kUgToMps2;
+      row.accel_bias_sigma_ug[k] = std::sqrt(std::max(0.0, P(L::kAccelBias + k, L::kAccelBias + k))) / kUgToMps2;
+    }
+    out->sensor_estimates.push_back(row);
+  };
+  auto log_update = [&](const filter::UpdateReport& u, int kind) {
+    if (u.outcome == filter::UpdateOutcome::kSkipped) return;
+    InnovationRow row{NsToS(u.t_ns), kind, static_cast<int>(u.outcome), u.innovation, Vec3::Zero(), u.d2};
+    for (int k = 0; k < 3; ++k) row.normalized[k] = u.S(k, k) > 0 ? u.innovation[k] / std::sqrt(u.S(k, k)) : 0.0;
+    out->innovations.push_back(row);
+    if (u.outcome == filter::UpdateOutcome::kRejected) return;
+    if (kind == 0) sum_pos2 += u.innovation.squaredNorm(), ++n_pos;
+    else sum_vel2 += u.innovation.squaredNorm(), ++n_vel;
+  };
+
+  sensor::NavIncrement ni;
+  for (size_t i = 0; i <= recs.size(); ++i) {
+    bool have = false;
+    if (i < recs.size()) {
+      have = pp->Push(recs[i], has_t ? &d.imu.temperature[i] : nullptr, has_st ? d.imu.status[i] : uint16_t{0}, &ni);
+    } else {
+      have = pp->Flush(&ni);
+    }
+    if (!have) continue;
+    ins::ImuIncrement inc = ni.increment;
+    if (inc.dt_s <= 0) continue;
+    const TimeNs t = inc.t_ns;
+    if (t <= tm.coarse_ns) continue;  // before the timing diagram starts
+    if (phase == Phase::kCoarse) {
+      if (t <= tm.fine_ns) {
+        coarse.Add(inc);
+        continue;
+      }
+      if (Status s = end_coarse(); !s) return s;
+      phase = Phase::kFine;
+    }
+    if (phase == Phase::kFine) {
+      if (t <= tm.nav_ns) {
+        fine.Add(inc);  // Eqs. (4), (6) at 1 Hz
+        while (gi < d.gnss.size() && d.gnss[gi].t_ns <= t) ++gi;  // GNSS not used while aligning
+        continue;
+      }
+      if (Status s = start_navigation(t - SToNs(inc.dt_s)); !s) return s;
+      phase = Phase::kNav;
+    }
+    kf.corrector().Apply(&inc);
+    mech.Update(inc);
+    kf.Predict(inc, mech.state());
+
+    // Navigation: GNSS epochs up to this navigation epoch.
+    while (gi < d.gnss.size() && d.gnss[gi].t_ns <= t) {
+      const io::GnssEpoch fix = ShiftFix(ell, d.gnss[gi], t);
+      ++gi;
+      nav = mech.state();
+      size_t w = 0;
+      if (InWindow(windows, fix.t_ns, &w)) {
+        // Withheld: score INS (at the antenna) against GNSS, paper's dS.
+        const Vec3 l_n = nav.q_n_b * d.meta.lever_arm_b_m;
+        const earth::Radii r = earth::RadiiOfCurvature(ell, nav.lat_rad);
+        const double lat_ant = nav.lat_rad + l_n.y() / (r.R_meridian_m + nav.h_m);
+        const double lon_ant = nav.lon_rad + l_n.x() / ((r.R_prime_vertical_m + nav.h_m) * std::cos(nav.lat_rad));
+        const double ds = earth::CircularErrorPaper_m(lat_ant, lon_ant, fix.lat_rad, fix.lon_rad);
+        auto& o = out->outages[w];
+        o.end_circular_error_m = ds;
+        o.max_circular_error_m = std::max(o.max_circular_error_m, ds);
+        if (fix.has_velocity) o.end_velocity_error_enu_mps = nav.v_n_mps - fix.v_enu_mps;
+        ++o.gnss_epochs;
+        continue;
+      }
+      const filter::GnssUpdateReport rep = kf.UpdateGnss(fix, &nav);
+      log_update(rep.position, 0);
+      log_update(rep.velocity, 1);
+      if (rep.any_applied) mech.Reset(nav);
+      record_estimates(t);
+    }
+    ++out->nav_epochs;
+    if (out_step_ns == 0 || t >= next_out_ns) {
+      out->nav.push_back(MakeRow(mech.state()));
+      next_out_ns += out_step_ns;
+    }
+  }
+  if (phase != Phase::kNav) {
+    return BadInput(d.meta.name, 0, "timing", "drive ends before the alignment is complete");
+  }
+  out->filter_stats = kf.stats();
+  out->innovation_objective = kf.stats().objective_sum;
+  out->rms_position_innovation_m = n_pos ? std::sqrt(sum_pos2 / static_cast<double>(n_pos)) : 0.0;
+  out->rms_velocity_innovation_mps = n_vel ? std::sqrt(sum_vel2 / static_cast<double>(n_vel)) : 0.0;
+  double s2 = 0;
+  int n = 0;
+  for (const auto& o : out->outages) {
+    if (o.gnss_epochs == 0) continue;
+    s2 += o.end_circular_error_m * o.end_circular_error_m, ++n;
+    out->outage_ds_max_m = std::max(out->outage_ds_max_m, o.max_circular_error_m);
+  }
+  out->outage_ds_rms_m = n ? std::sqrt(s2 / n) : 0.0;
+  out->faults = pp->fault_log();
+  out->fault_counts = pp->fault_counts();
+  out->alignment.navigation_start_s = NsToS(tm.nav_ns);
+  return {};
+}
+
+}  // namespace
+
+bool ReplayConfig::IsValid(std::string* why) const {
+  auto fail = [why](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (states != 15 && states != 21 && states != 33 && states != 36) return fail("states: must be 15, 21, 33 or 36");
+  if (default_coarse_s <= 0) return fail("timing.default_coarse_s: must be > 0");
+  for (const auto& o : outages) {
+    if (!(o.length_s > 0) || !std::isfinite(o.start_s)) return fail("outages: each needs start_s and length_s > 0");
+  }
+  if (outage_every_period_s < 0 || outage_every_length_s < 0 ||
+      (outage_every_period_s > 0 && outage_every_length_s >= outage_every_period_s)) {
+    return fail("outage_every: need 0 < length_s < period_s");
+  }
+  std::string w;
+  if (!filter.IsValid(&w)) return fail("filter." + w);
+  if (!primary.IsValid(&w)) return fail("primary." + w);
+  return true;
+}
+
+Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config) {
+  std::string why;
+  if (!config.IsValid(&why)) return Error{ErrorCode::kBadUsage, "config", 0, why, "invalid value"};
+  if (drive.imu.records.size() < 2) return BadInput(drive.meta.name, 0, "imu", "drive has no IMU data");
+  ReplayResult r;
+  Status s;
+  switch (config.states) {
+    case 15: s = Run<15>(drive, config, &r); break;
+    case 21: s = Run<21>(drive, config, &r); break;
+    case 33: s = Run<33>(drive, config, &r); break;
+    default: s = Run<36>(drive, config, &r); break;
+  }
+  if (!s) return s.error();
+  return r;
+}
+
+}  // namespace sinsid::replay

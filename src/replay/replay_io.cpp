@@ -1,0 +1,216 @@
+// Replay config JSON and output files.
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+
+#include "sinsid/io/drive_file.hpp"
+#include "sinsid/io/summary.hpp"
+#include "sinsid/replay/replay.hpp"
+
+namespace sinsid::replay {
+namespace {
+
+Error KeyError(const std::string& where, const std::string& key, const std::string& msg) {
+  return Error{ErrorCode::kBadUsage, where, 0, key, msg};
+}
+
+nlohmann::json V3(const Vec3& v) { return {v.x(), v.y(), v.z()}; }
+
+}  // namespace
+
+Expected<ReplayConfig> ReplayConfigFromJson(const nlohmann::json& j, const std::string& where) {
+  ReplayConfig c;
+  if (!j.is_object()) return KeyError(where, "", "config must be a JSON object");
+  static const char* kKeys[] = {"calibration", "primary", "filter", "states", "mechanization", "timing",
+                                "outages", "outage_every", "output", "schema", "comment"};
+  for (const auto& [k, v] : j.items()) {
+    if (std::find(std::begin(kKeys), std::end(kKeys), k) == std::end(kKeys)) return KeyError(where, k, "unknown key");
+  }
+  try {
+    if (j.contains("calibration")) {
+      auto cal = sensor::ImuCalibrationFromJson(j["calibration"], where + ": calibration");
+      if (!cal) return cal.error();
+      c.calibration = *cal;
+    }
+    if (j.contains("primary")) {
+      auto p = sensor::PrimaryProcessingConfigFromJson(j["primary"], where + ": primary");
+      if (!p) return p.error();
+      c.primary = *p;
+    }
+    if (j.contains("filter")) {
+      auto f = filter::EskfConfigFromJson(j["filter"], where + ": filter");
+      if (!f) return f.error();
+      c.filter = *f;
+    }
+    if (j.contains("states")) c.states = j["states"].get<int>();
+    if (j.contains("mechanization")) {
+      const auto& m = j["mechanization"];
+      for (const auto& [k, v] : m.items()) {
+        if (k != "frame") return KeyError(where, "mechanization." + k, "unknown key");
+      }
+      const std::string f = m.value("frame", "enu");
+      if (f != "enu" && f != "wander_azimuth") return KeyError(where, "mechanization.frame", "expected enu or wander_azimuth");
+      c.wander_azimuth = f == "wander_azimuth";
+    }
+    if (j.contains("timing")) {
+      const auto& t = j["timing"];
+      for (const auto& [k, v] : t.items()) {
+        if (k == "coarse_start_s") c.coarse_start_s = v.get<double>();
+        else if (k == "fine_start_s") c.fine_start_s = v.get<double>();
+        else if (k == "navigation_start_s") c.navigation_start_s = v.get<double>();
+        else if (k == "default_coarse_s") c.default_coarse_s = v.get<double>();
+        else if (k == "fine_alignment") c.fine_alignment = v.get<bool>();
+        else return KeyError(where, "timing." + k, "unknown key");
+      }
+    }
+    if (j.contains("outages")) {
+      for (const auto& o : j["outages"]) c.outages.push_back({o.at("start_s").get<double>(), o.at("length_s").get<double>()});
+    }
+    if (j.contains("outage_every")) {
+      c.outage_every_period_s = j["outage_every"].at("period_s").get<double>();
+      c.outage_every_length_s = j["outage_every"].at("length_s").get<double>();
+    }
+    if (j.contains("output")) {
+      for (const auto& [k, v] : j["output"].items()) {
+        if (k == "nav_rate_hz") c.nav_output_rate_hz = v.get<double>();
+        else return KeyError(where, "output." + k, "unknown key");
+      }
+    }
+  } catch (const nlohmann::json::exception& e) {
+    return KeyError(where, "", std::string("bad value: ") + e.what());
+  }
+  std::string why;
+  if (!c.IsValid(&why)) return KeyError(where, why.substr(0, why.find(':')), why);
+  return c;
+}
+
+nlohmann::json ToJson(const ReplayConfig& c) {
+  nlohmann::json j;
+  j["calibration"] = sensor::ToJson(c.calibration);
+  j["primary"] = sensor::ToJson(c.primary);
+  j["filter"] = filter::ToJson(c.filter);
+  j["states"] = c.states;
+  j["mechanization"] = {{"frame", c.wander_azimuth ? "wander_azimuth" : "enu"}};
+  j["timing"] = {{"coarse_start_s", c.coarse_start_s}, {"fine_start_s", c.fine_start_s},
+                 {"navigation_start_s", c.navigation_start_s}, {"default_coarse_s", c.default_coarse_s},
+                 {"fine_alignment", c.fine_alignment}};
+  nlohmann::json o = nlohmann::json::array();
+  for (const auto& w : c.outages) o.push_back({{"start_s", w.start_s}, {"length_s", w.length_s}});
+  j["outages"] = o;
+  j["outage_every"] = {{"period_s", c.outage_every_period_s}, {"length_s", c.outage_every_length_s}};
+  j["output"] = {{"nav_rate_hz", c.nav_output_rate_hz}};
+  return j;
+}
+
+Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const io::Drive& drive,
+                          const std::string& dir, bool overwrite, double wall_time_s) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) return IoError(dir, "cannot create output folder: " + ec.message());
+  const char* files[] = {"nav.csv", "sensor_estimates.csv", "innovations.csv", "faults.csv", "summary.json",
+                         "config.resolved.json"};
+  if (!overwrite) {
+    for (const char* f : files) {
+      if (fs::exists(fs::path(dir) / f)) {
+        return Error{ErrorCode::kBadUsage, (fs::path(dir) / f).string(), 0, {}, "exists; refusing to overwrite (use --force)"};
+      }
+    }
+  }
+  auto open = [&](const char* name) {
+    return std::unique_ptr<std::FILE, int (*)(std::FILE*)>(std::fopen((fs::path(dir) / name).c_str(), "w"), &std::fclose);
+  };
+  {
+    auto f = open("nav.csv");
+    if (!f) return IoError(dir, "cannot write nav.csv");
+    std::fputs("time_s,lat_deg,lon_deg,h_m,ve_mps,vn_mps,vu_mps,heading_deg,pitch_deg,roll_deg\n", f.get());
+    for (const auto& n : r.nav) {
+      std::fprintf(f.get(), "%.4f,%.10f,%.10f,%.4f,%.5f,%.5f,%.5f,%.5f,%.6f,%.6f\n", n.t_s, n.lat_deg, n.lon_deg, n.h_m,
+                   n.ve_mps, n.vn_mps, n.vu_mps, n.heading_deg, n.pitch_deg, n.roll_deg);
+    }
+  }
+  {
+    auto f = open("sensor_estimates.csv");
+    if (!f) return IoError(dir, "cannot write sensor_estimates.csv");
+    std::fputs("time_s,gyro_drift_x_deg_per_h,gyro_drift_y_deg_per_h,gyro_drift_z_deg_per_h,"
+               "gyro_drift_sigma_x_deg_per_h,gyro_drift_sigma_y_deg_per_h,gyro_drift_sigma_z_deg_per_h,"
+               "accel_bias_x_ug,accel_bias_y_ug,accel_bias_z_ug,accel_bias_sigma_x_ug,accel_bias_sigma_y_ug,accel_bias_sigma_z_ug\n",
+               f.get());
+    for (const auto& s : r.sensor_estimates) {
+      std::fprintf(f.get(), "%.3f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n", s.t_s,
+                   s.gyro_drift_deg_per_h.x(), s.gyro_drift_deg_per_h.y(), s.gyro_drift_deg_per_h.z(),
+                   s.gyro_drift_sigma_deg_per_h.x(), s.gyro_drift_sigma_deg_per_h.y(), s.gyro_drift_sigma_deg_per_h.z(),
+                   s.accel_bias_ug.x(), s.accel_bias_ug.y(), s.accel_bias_ug.z(), s.accel_bias_sigma_ug.x(),
+                   s.accel_bias_sigma_ug.y(), s.accel_bias_sigma_ug.z());
+    }
+  }
+  {
+    auto f = open("innovations.csv");
+    if (!f) return IoError(dir, "cannot write innovations.csv");
+    std::fputs("time_s,kind,outcome,nu_e,nu_n,nu_u,z_e,z_n,z_u,d2\n", f.get());
+    static const char* kOutcome[] = {"accepted", "inflated", "rejected", "skipped"};
+    for (const auto& s : r.innovations) {
+      std::fprintf(f.get(), "%.3f,%s,%s,%.5f,%.5f,%.5f,%.4f,%.4f,%.4f,%.4f\n", s.t_s, s.kind == 0 ? "position" : "velocity",
+                   kOutcome[s.outcome], s.nu.x(), s.nu.y(), s.nu.z(), s.normalized.x(), s.normalized.y(),
+                   s.normalized.z(), s.d2);
+    }
+  }
+  {
+    auto f = open("faults.csv");
+    if (!f) return IoError(dir, "cannot write faults.csv");
+    std::fputs("time_s,sample_index,channel,type,statistic,threshold,action,samples\n", f.get());
+    for (const auto& e : r.faults) {
+      std::fprintf(f.get(), "%.6f,%lld,%d,%d,%.4g,%.4g,%d,%lld\n", NsToS(e.t_ns), static_cast<long long>(e.sample_index),
+                   static_cast<int>(e.channel), static_cast<int>(e.type), e.statistic, e.threshold,
+                   static_cast<int>(e.action), static_cast<long long>(e.duration_samples));
+    }
+  }
+  nlohmann::json s;
+  s["schema"] = "sinsid-replay-summary/1";
+  s["drive"] = {{"name", drive.meta.name}, {"content_sha256", io::DriveContentSha256(drive)},
+                {"imu_records", drive.imu.records.size()}, {"gnss_epochs", drive.gnss.size()}};
+  s["alignment"] = {{"coarse_heading_deg", r.alignment.coarse_heading_deg},
+                    {"coarse_pitch_deg", r.alignment.coarse_pitch_deg},
+                    {"coarse_roll_deg", r.alignment.coarse_roll_deg},
+                    {"heading_deg", r.alignment.heading_deg},
+                    {"pitch_deg", r.alignment.pitch_deg},
+                    {"roll_deg", r.alignment.roll_deg},
+                    {"gyro_drift_deg_per_h", V3(r.alignment.gyro_drift_deg_per_h)},
+                    {"accel_bias_ug", V3(r.alignment.accel_bias_ug)},
+                    {"navigation_start_s", r.alignment.navigation_start_s}};
+  nlohmann::json outs = nlohmann::json::array();
+  for (const auto& o : r.outages) {
+    outs.push_back({{"start_s", o.start_s}, {"length_s", o.length_s},
+                    {"end_circular_error_m", o.end_circular_error_m}, {"max_circular_error_m", o.max_circular_error_m},
+                    {"end_velocity_error_enu_mps", V3(o.end_velocity_error_enu_mps)}, {"gnss_epochs", o.gnss_epochs}});
+  }
+  s["outages"] = outs;
+  const auto& st = r.filter_stats;
+  s["filter"] = {{"states", cfg.states}, {"covariance_steps", st.covariance_steps},
+                 {"updates_accepted", st.updates_accepted}, {"updates_inflated", st.updates_inflated},
+                 {"updates_rejected", st.updates_rejected}, {"position_rejected", st.position_rejected},
+                 {"velocity_rejected", st.velocity_rejected}, {"divergence_resets", st.divergence_resets},
+                 {"singular_innovations", st.singular_innovations}};
+  s["metrics"] = {{"innovation_objective", r.innovation_objective},
+                  {"rms_position_innovation_m", r.rms_position_innovation_m},
+                  {"rms_velocity_innovation_mps", r.rms_velocity_innovation_mps},
+                  {"outage_ds_rms_m", r.outage_ds_rms_m}, {"outage_ds_max_m", r.outage_ds_max_m},
+                  {"nav_epochs", r.nav_epochs}};
+  s["faults"] = {{"logged", r.faults.size()}, {"episodes", r.fault_counts.total_episodes()}};
+  s["run"] = {{"wall_time_s", wall_time_s}};  // the only field that varies between identical runs
+  {
+    std::ofstream f(fs::path(dir) / "summary.json");
+    f << s.dump(2) << "\n";
+    if (!f) return IoError(dir, "cannot write summary.json");
+  }
+  {
+    std::ofstream f(fs::path(dir) / "config.resolved.json");
+    f << ToJson(cfg).dump(2) << "\n";
+    if (!f) return IoError(dir, "cannot write config.resolved.json");
+  }
+  return {};
+}
+
+}  // namespace sinsid::replay

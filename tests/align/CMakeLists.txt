@@ -1,0 +1,1 @@
+sinsid_add_test(test_align SOURCES test_align.cpp LIBS sinsid_align)

@@ -1,0 +1,3 @@
+sinsid_add_test(test_filter_error_model SOURCES test_error_model.cpp LIBS sinsid_filter)
+sinsid_add_test(test_filter_eskf SOURCES test_eskf.cpp LIBS sinsid_filter)
+sinsid_add_test(test_filter_consistency SOURCES test_consistency.cpp LIBS sinsid_filter LABELS validation)

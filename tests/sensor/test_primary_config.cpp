@@ -1,0 +1,118 @@
+// PrimaryProcessingConfig: defaults, JSON round trip, errors naming the key,
+// edge-unit conversion, schema conformance, and Create() stream checks.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <fstream>
+
+#include "common/test_paths.hpp"
+#include "sinsid/sensor/primary_processing.hpp"
+
+namespace sinsid::sensor {
+namespace {
+
+using nlohmann::json;
+
+TEST(PrimaryConfig, DefaultsAreValidAndDocumentedOffSwitches) {
+  PrimaryProcessingConfig c;
+  std::string why;
+  EXPECT_TRUE(c.IsValid(&why)) << why;
+  EXPECT_FALSE(c.smoothing.enabled);  // smoothing off by default for navigation
+  EXPECT_FALSE(c.smoothing.apply_to_navigation);
+  EXPECT_TRUE(c.robust_filter_enabled);
+}
+
+TEST(PrimaryConfig, JsonRoundTrip) {
+  PrimaryProcessingConfig c;
+  c.spike.false_alarm_probability = 1e-5;
+  c.spike.action = Counteraction::kHoldLastGood;
+  c.predictor.model = PredictorModel::kLocalLevel;
+  c.smoothing.structure = SmootherStructure::kKalman;
+  c.smoothing.order = 2;
+  c.saturation.gyro_limit_radps = 400.0 * kDegToRad;
+  c.decimation.coning_sculling = ConingSculling::kNone;
+  const json j = ToJson(c);
+  auto back = PrimaryProcessingConfigFromJson(j, "test.json");
+  ASSERT_TRUE(back.ok()) << back.error().ToString();
+  EXPECT_EQ(ToJson(*back), j);
+  EXPECT_NEAR(back->saturation.gyro_limit_radps, 400.0 * kDegToRad, 1e-12);
+  EXPECT_EQ(back->spike.action, Counteraction::kHoldLastGood);
+}
+
+TEST(PrimaryConfig, EdgeUnitsConvertedOnLoad) {
+  const json j = json::parse(R"({"saturation": {"gyro_limit_deg_per_s": 450, "accel_limit_g": 16},
+                                 "predictor": {"gyro_noise_floor_deg_per_s": 0.001},
+                                 "stuck": {"gyro_tolerance_deg_per_s": 0.01}})");
+  auto c = PrimaryProcessingConfigFromJson(j, "cfg.json");
+  ASSERT_TRUE(c.ok()) << c.error().ToString();
+  EXPECT_NEAR(c->saturation.gyro_limit_radps, 450.0 * kPi / 180.0, 1e-12);
+  EXPECT_NEAR(c->saturation.accel_limit_mps2, 16.0 * 9.80665, 1e-12);
+  EXPECT_NEAR(c->predictor.gyro_noise_floor_radps, 0.001 * kPi / 180.0, 1e-15);
+  EXPECT_NEAR(c->stuck.gyro_tolerance_radps, 0.01 * kPi / 180.0, 1e-15);
+}
+
+struct BadCase {
+  const char* json_text;
+  const char* field;
+};
+
+TEST(PrimaryConfig, ErrorsNameTheKey) {
+  const BadCase cases[] = {
+      {R"({"spike": {"false_alarm_prob": 1e-6}})", "spike.false_alarm_prob"},
+      {R"({"spike": {"false_alarm_probability": 0.7}})", "spike.false_alarm_probability"},
+      {R"({"decimation": {"nav_rate_hz": "fast"}})", "decimation.nav_rate_hz"},
+      {R"({"decimation": {"coning_sculling": "magic"}})", "decimation.coning_sculling"},
+      {R"({"goodness_of_fit": {"bins": 100}})", "goodness_of_fit.bins"},
+      {R"({"goodness_of_fit": {"window_samples": 1.5}})", "goodness_of_fit.window_samples"},
+      {R"({"smoothing": {"order": 3}})", "smoothing.order"},
+      {R"({"smoothing": []})", "smoothing"},
+      {R"({"stuck": {"enabled": 1}})", "stuck.enabled"},
+      {R"({"colour": "blue"})", "colour"},
+      {R"({"predictor": {"alpha": 0}})", "predictor.alpha"},
+  };
+  for (const auto& bc : cases) {
+    auto r = PrimaryProcessingConfigFromJson(json::parse(bc.json_text), "cfg.json");
+    ASSERT_FALSE(r.ok()) << bc.json_text;
+    EXPECT_EQ(r.error().field, bc.field) << bc.json_text << " -> " << r.error().ToString();
+    EXPECT_EQ(r.error().file, "cfg.json");
+    EXPECT_EQ(r.error().ExitStatus(), 2);
+  }
+}
+
+TEST(PrimaryConfig, CreateChecksTheStream) {
+  PrimaryProcessingConfig c;
+  ImuStreamInfo s;
+  s.raw_rate_hz = 1000.0;
+  c.decimation.nav_rate_hz = 300.0;
+  auto p = PrimaryProcessor::Create(c, s, {});
+  ASSERT_FALSE(p.ok());
+  EXPECT_EQ(p.error().field, "decimation.nav_rate_hz");
+  c.decimation.nav_rate_hz = 200.0;
+  s.raw_rate_hz = 0.0;
+  EXPECT_FALSE(PrimaryProcessor::Create(c, s, {}).ok());
+  s.raw_rate_hz = 1000.0;
+  auto ok = PrimaryProcessor::Create(c, s, {});
+  ASSERT_TRUE(ok.ok());
+  EXPECT_EQ(ok->decimation_factor(), 5);
+  EXPECT_NEAR(ok->spike_threshold_z2(), 23.9281, 1e-3);
+  ImuCalibration bad;
+  bad.gyro.scale_factor = Vec3(-1.0, 0.0, 0.0);  // K singular
+  EXPECT_FALSE(PrimaryProcessor::Create(c, s, bad).ok());
+}
+
+TEST(PrimaryConfig, EchoValidatesAgainstSchema) {
+  if (std::system("python3 -c 'import jsonschema' 2>/dev/null") != 0) GTEST_SKIP() << "python3-jsonschema absent";
+  const auto dir = test::ScratchDir("primary_config_schema");
+  const auto cfg_path = dir / "config.json";
+  std::ofstream(cfg_path) << ToJson(PrimaryProcessingConfig{}).dump(2);
+  const auto schema = test::SourceDir() / "schemas" / "primary-processing.schema.json";
+  const std::string cmd = "python3 -c 'import json,sys,jsonschema; jsonschema.validate(json.load(open(sys.argv[1])), "
+                          "json.load(open(sys.argv[2])))' '" + cfg_path.string() + "' '" + schema.string() + "'";
+  EXPECT_EQ(std::system(cmd.c_str()), 0);
+  // And the schema rejects an unknown key (additionalProperties: false).
+  std::ofstream(cfg_path) << R"({"spike": {"treshold": 3}})";
+  EXPECT_NE(std::system((cmd + " 2>/dev/null").c_str()), 0);
+}
+
+}  // namespace
+}  // namespace sinsid::sensor

@@ -1,0 +1,84 @@
+// sinsid replay DRIVE [--config FILE] [--outage START_S:LENGTH_S]...
+//               [--outage-every PERIOD_S:LENGTH_S] -o DIR [--force]
+#include <chrono>
+#include <fstream>
+#include <iostream>
+
+#include "commands.hpp"
+#include "sinsid/io/drive_file.hpp"
+#include "sinsid/replay/replay.hpp"
+
+namespace sinsid::cli {
+namespace {
+
+bool ParsePair(const std::string& s, double* a, double* b) {
+  const auto p = s.find(':');
+  if (p == std::string::npos) return false;
+  try {
+    size_t n1 = 0, n2 = 0;
+    *a = std::stod(s.substr(0, p), &n1);
+    *b = std::stod(s.substr(p + 1), &n2);
+    return n1 == p && n2 == s.size() - p - 1;
+  } catch (...) {
+    return false;
+  }
+}
+
+}  // namespace
+
+void Register_replay(CLI::App& app, CommandRegistry& reg) {
+  auto* sub = app.add_subcommand("replay", "Replay a drive through primary processing, alignment, mechanization and the Kalman filter");
+  struct Args {
+    std::string drive, config, out;
+    std::vector<std::string> outages;
+    std::string every;
+    bool force = false;
+  };
+  auto a = std::make_shared<Args>();
+  sub->add_option("DRIVE", a->drive, "binary drive (.sdrv)")->required();
+  sub->add_option("--config", a->config, "replay config JSON (see schemas/replay-config.schema.json)");
+  sub->add_option("--outage", a->outages, "programmed GNSS outage START_S:LENGTH_S (repeatable)");
+  sub->add_option("--outage-every", a->every, "periodic outages PERIOD_S:LENGTH_S after navigation starts");
+  sub->add_option("-o,--output", a->out, "output folder")->required();
+  sub->add_flag("--force", a->force, "replace existing output files");
+  sub->callback([&reg, a] {
+    reg.action = [a]() -> int {
+      const auto t0 = std::chrono::steady_clock::now();
+      replay::ReplayConfig cfg;
+      if (!a->config.empty()) {
+        std::ifstream in(a->config);
+        if (!in) return Fail(IoError(a->config, "cannot open config"));
+        nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+        if (j.is_discarded()) return Fail(BadInput(a->config, 0, "", "not valid JSON"));
+        // A calibration.json written by `sinsid identify` wraps the config.
+        auto c = replay::ReplayConfigFromJson(j, a->config);
+        if (!c) return Fail(c.error());
+        cfg = *c;
+      }
+      for (const auto& o : a->outages) {
+        replay::OutageWindow w;
+        if (!ParsePair(o, &w.start_s, &w.length_s) || w.length_s <= 0) {
+          return Fail(Error{ErrorCode::kBadUsage, "--outage", 0, o, "expected START_S:LENGTH_S with LENGTH_S > 0"});
+        }
+        cfg.outages.push_back(w);
+      }
+      if (!a->every.empty() && !ParsePair(a->every, &cfg.outage_every_period_s, &cfg.outage_every_length_s)) {
+        return Fail(Error{ErrorCode::kBadUsage, "--outage-every", 0, a->every, "expected PERIOD_S:LENGTH_S"});
+      }
+      std::string why;
+      if (!cfg.IsValid(&why)) return Fail(Error{ErrorCode::kBadUsage, "config", 0, "", why});
+      auto d = io::ReadDriveFile(a->drive);
+      if (!d) return Fail(d.error());
+      auto r = replay::Replay(*d, cfg);
+      if (!r) return Fail(r.error());
+      const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      if (Status s = replay::WriteReplayOutputs(*r, cfg, *d, a->out, a->force, wall); !s) return Fail(s.error());
+      std::cerr << "replay: " << r->nav_epochs << " navigation epochs, " << r->outages.size() << " outages";
+      if (!r->outages.empty()) std::cerr << ", outage dS rms " << r->outage_ds_rms_m << " m, max " << r->outage_ds_max_m << " m";
+      std::cerr << ", " << wall << " s -> " << a->out << "\n";
+      return 0;
+    };
+  });
+}
+
+}  // namespace sinsid::cli
