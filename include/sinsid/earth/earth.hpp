@@ -26,6 +26,22 @@ struct Radii {
 };
 Radii RadiiOfCurvature(const Ellipsoid& ell, double lat_rad);
 
+/// Constants of the Somigliana normal-gravity formula of an ellipsoid,
+/// computed once in closed form from (a, e^2, omega, GM) (Moritz, GRS80);
+/// for WGS-84 they reproduce gamma_e = 9.7803253359, gamma_p = 9.8321849378.
+struct NormalGravityConstants {
+  double gamma_e_mps2 = 0.0;  ///< normal gravity at the equator
+  double gamma_p_mps2 = 0.0;  ///< normal gravity at the poles
+  double k = 0.0;             ///< b gamma_p / (a gamma_e) - 1
+  double m = 0.0;             ///< omega^2 a^2 b / GM
+  double f = 0.0;             ///< flattening
+  double e2 = 0.0;
+  double a_m = 0.0;
+};
+NormalGravityConstants ComputeNormalGravityConstants(const Ellipsoid& ell);
+/// Hot-loop form: normal gravity (m/s^2) from precomputed constants and sin(lat).
+double NormalGravity_mps2(const NormalGravityConstants& c, double sin_lat, double h_m);
+
 /// Normal gravity magnitude (Somigliana on the ellipsoid, with the second-order
 /// free-air height correction), m/s^2.
 double NormalGravity_mps2(const Ellipsoid& ell, double lat_rad, double h_m);
