@@ -185,6 +185,7 @@ nlohmann::json ToJson(const EskfConfig& c) {
   g["use_velocity"] = c.gnss.use_velocity;
   g["robust_action"] = ActionName(c.gnss.action);
   g["chi2_threshold"] = c.gnss.chi2_threshold;
+  g["max_consecutive_rejections"] = c.gnss.max_consecutive_rejections;
   j["gnss"] = g;
   return j;
 }
@@ -224,7 +225,7 @@ Expected<EskfConfig> EskfConfigFromJson(const nlohmann::json& j, const std::stri
   if (j.contains("gnss")) {
     const Reader g(j.at("gnss"), where + ".gnss");
     SINSID_TRY(g.Keys({"use_epoch_sigmas", "pos_sigma_enu_m", "vel_sigma_enu_mps", "sigma_scale", "use_position",
-                       "use_velocity", "robust_action", "chi2_threshold"}));
+                       "use_velocity", "robust_action", "chi2_threshold", "max_consecutive_rejections"}));
     SINSID_TRY(g.Bool("use_epoch_sigmas", &c.gnss.use_epoch_sigmas));
     SINSID_TRY(g.Vec("pos_sigma_enu_m", 1.0, &c.gnss.pos_sigma_enu_m));
     SINSID_TRY(g.Vec("vel_sigma_enu_mps", 1.0, &c.gnss.vel_sigma_enu_mps));
@@ -232,6 +233,13 @@ Expected<EskfConfig> EskfConfigFromJson(const nlohmann::json& j, const std::stri
     SINSID_TRY(g.Bool("use_position", &c.gnss.use_position));
     SINSID_TRY(g.Bool("use_velocity", &c.gnss.use_velocity));
     SINSID_TRY(g.Num("chi2_threshold", 1.0, &c.gnss.chi2_threshold));
+    if (j.at("gnss").contains("max_consecutive_rejections")) {
+      const auto& m = j.at("gnss").at("max_consecutive_rejections");
+      if (!m.is_number_integer() || m.get<int>() < 0) {
+        return BadInput(where + ".gnss", 0, "max_consecutive_rejections", "expected an integer >= 0");
+      }
+      c.gnss.max_consecutive_rejections = m.get<int>();
+    }
     if (j.at("gnss").contains("robust_action")) {
       const auto& a = j.at("gnss").at("robust_action");
       const std::string s = a.is_string() ? a.get<std::string>() : "";

@@ -49,6 +49,7 @@ Status EskfT<N>::Reset(const EskfConfig& cfg, const ins::NavState& nav0, const S
   if (sensor0.lever_arm_b_m.isZero(0.0)) sensor_.lever_arm_b_m = cfg.lever_arm_b_m;
   corrector_.Set(sensor_, cfg_.R_b_s);
   stats_ = FilterStats{};
+  rejected_run_[0] = rejected_run_[1] = rejected_run_[2] = 0;
   // Gauss-Markov alpha of every sensor state in layout order (lever arm: constant).
   alpha_sensor_.setZero();
   sigma_sensor_ = P0_.diagonal().template tail<N - 9>().cwiseSqrt();
@@ -270,8 +271,14 @@ UpdateReport EskfT<N>::Update3(UpdateKind kind, TimeNs t_ns, const Vec3& nu, con
   rep.log_det_S = 2.0 * (Lc.diagonal().array().log().sum());
   rep.d2 = nu.dot(llt.solve(nu));
   double lambda = 1.0;
+  int& run = rejected_run_[static_cast<int>(kind)];
   if (action != RobustAction::kNone && rep.d2 > chi2_threshold) {
-    if (action == RobustAction::kReject) {
+    const int max_run = cfg_.gnss.max_consecutive_rejections;
+    const bool recover = action == RobustAction::kReject && kind != UpdateKind::kGeneric && max_run > 0 && run >= max_run;
+    if (recover) {
+      ++stats_.gate_recoveries;
+    } else if (action == RobustAction::kReject) {
+      ++run;
       rep.outcome = UpdateOutcome::kRejected;
       ++stats_.updates_rejected;
       if (kind == UpdateKind::kGnssPosition) ++stats_.position_rejected;
@@ -280,6 +287,7 @@ UpdateReport EskfT<N>::Update3(UpdateKind kind, TimeNs t_ns, const Vec3& nu, con
     }
     lambda = rep.d2 / chi2_threshold;  // S_used = lambda S, R_used = R + (lambda - 1) S
   }
+  run = 0;
   rep.inflation = lambda;
   const Mat3 R_used = R + (lambda - 1.0) * S;
   // K = P H' S_used^-1 ; Joseph form P = (I - K H) P (I - K H)' + K R_used K'.

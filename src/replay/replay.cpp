@@ -60,8 +60,27 @@ io::GnssEpoch ShiftFix(const earth::Ellipsoid& ell, const io::GnssEpoch& g, Time
   return s;
 }
 
+/// Linear interpolation in a reference trajectory with a forward-moving cursor.
+class ReferenceCursor {
+ public:
+  explicit ReferenceCursor(const ReferenceTrajectory* r) : r_(r) {}
+  bool At(TimeNs t_ns, io::GeodeticPosition* p) {
+    if (r_ == nullptr || r_->t_ns.size() < 2 || t_ns < r_->t_ns.front() || t_ns > r_->t_ns.back()) return false;
+    while (i_ + 2 < r_->t_ns.size() && r_->t_ns[i_ + 1] < t_ns) ++i_;
+    const double w = static_cast<double>(t_ns - r_->t_ns[i_]) / static_cast<double>(r_->t_ns[i_ + 1] - r_->t_ns[i_]);
+    const auto& a = r_->position[i_];
+    const auto& b = r_->position[i_ + 1];
+    *p = {a.lat_rad + w * (b.lat_rad - a.lat_rad), a.lon_rad + w * (b.lon_rad - a.lon_rad), a.h_m + w * (b.h_m - a.h_m)};
+    return true;
+  }
+
+ private:
+  const ReferenceTrajectory* r_;
+  size_t i_ = 0;
+};
+
 template <int N>
-Status Run(const io::Drive& d, const ReplayConfig& c, ReplayResult* out) {
+Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory* ref, ReplayResult* out) {
   using Kf = filter::EskfT<N>;
   using L = typename Kf::Layout;
   const earth::Ellipsoid ell = earth::Ellipsoid::Wgs84();
@@ -91,7 +110,13 @@ Status Run(const io::Drive& d, const ReplayConfig& c, ReplayResult* out) {
   }
   std::sort(windows.begin(), windows.end(), [](auto& a, auto& b) { return a.start_s < b.start_s; });
   out->outages.resize(windows.size());
-  for (size_t i = 0; i < windows.size(); ++i) out->outages[i] = {windows[i].start_s, windows[i].length_s, 0, 0, Vec3::Zero(), 0};
+  for (size_t i = 0; i < windows.size(); ++i) {
+    out->outages[i].start_s = windows[i].start_s;
+    out->outages[i].length_s = windows[i].length_s;
+  }
+  ReferenceCursor cursor(ref);
+  double truth_h2 = 0.0;
+  int64_t truth_n = 0;
 
   ins::Mechanization mech(ell, ins::IntegrationMethod::kFirstOrder,
                           c.wander_azimuth ? ins::NavFrame::WanderAzimuth() : ins::NavFrame::Enu());
@@ -143,6 +168,16 @@ Status Run(const io::Drive& d, const ReplayConfig& c, ReplayResult* out) {
     nav.lon_rad = pia.lon_rad;
     nav.h_m = pia.h_m;
     euler_deg(nav.q_n_b, &out->alignment.heading_deg, &out->alignment.pitch_deg, &out->alignment.roll_deg);
+    if (ref != nullptr && ref->q_n_b.size() == ref->t_ns.size() && !ref->t_ns.empty()) {
+      // Nearest reference sample to the start of navigation.
+      const auto it = std::lower_bound(ref->t_ns.begin(), ref->t_ns.end(), t_ns);
+      const size_t k = std::min<size_t>(static_cast<size_t>(it - ref->t_ns.begin()), ref->t_ns.size() - 1);
+      const EulerAngles e = EulerFrom_R_n_b(ref->q_n_b[k].toRotationMatrix());
+      out->alignment.has_truth = true;
+      out->alignment.heading_error_arcmin = std::remainder(out->alignment.heading_deg - e.heading_rad * kRadToDeg, 360.0) * 60.0;
+      out->alignment.pitch_error_arcsec = (out->alignment.pitch_deg - e.pitch_rad * kRadToDeg) * 3600.0;
+      out->alignment.roll_error_arcsec = (out->alignment.roll_deg - e.roll_rad * kRadToDeg) * 3600.0;
+    }
     const Mat3 R_s_b = fcfg.R_b_s.transpose();
     filter::SensorErrors s0;
     s0.gyro_bias_radps = R_s_b * fine.gyro_bias_radps();   // FineAlign works in b, the filter in s
@@ -242,6 +277,12 @@ Status Run(const io::Drive& d, const ReplayConfig& c, ReplayResult* out) {
         o.max_circular_error_m = std::max(o.max_circular_error_m, ds);
         if (fix.has_velocity) o.end_velocity_error_enu_mps = nav.v_n_mps - fix.v_enu_mps;
         ++o.gnss_epochs;
+        io::GeodeticPosition tp;
+        if (cursor.At(fix.t_ns, &tp)) {
+          const double dst = earth::CircularErrorPaper_m(nav.lat_rad, nav.lon_rad, tp.lat_rad, tp.lon_rad);
+          o.truth_end_circular_error_m = dst;
+          o.truth_max_circular_error_m = std::max(o.truth_max_circular_error_m, dst);
+        }
         continue;
       }
       const filter::GnssUpdateReport rep = kf.UpdateGnss(fix, &nav);
@@ -252,8 +293,17 @@ Status Run(const io::Drive& d, const ReplayConfig& c, ReplayResult* out) {
     }
     ++out->nav_epochs;
     if (out_step_ns == 0 || t >= next_out_ns) {
-      out->nav.push_back(MakeRow(mech.state()));
+      const ins::NavState& st = mech.state();
+      out->nav.push_back(MakeRow(st));
       next_out_ns += out_step_ns;
+      io::GeodeticPosition tp;
+      if (cursor.At(t, &tp)) {
+        const earth::Radii r = earth::RadiiOfCurvature(ell, tp.lat_rad);
+        const double de = (st.lon_rad - tp.lon_rad) * (r.R_prime_vertical_m + tp.h_m) * std::cos(tp.lat_rad);
+        const double dn = (st.lat_rad - tp.lat_rad) * (r.R_meridian_m + tp.h_m);
+        truth_h2 += de * de + dn * dn;
+        ++truth_n;
+      }
     }
   }
   if (phase != Phase::kNav) {
@@ -271,6 +321,17 @@ Status Run(const io::Drive& d, const ReplayConfig& c, ReplayResult* out) {
     out->outage_ds_max_m = std::max(out->outage_ds_max_m, o.max_circular_error_m);
   }
   out->outage_ds_rms_m = n ? std::sqrt(s2 / n) : 0.0;
+  if (ref != nullptr) {
+    double t2 = 0;
+    int tn = 0;
+    for (const auto& o : out->outages) {
+      if (o.truth_end_circular_error_m < 0) continue;
+      t2 += o.truth_end_circular_error_m * o.truth_end_circular_error_m, ++tn;
+      out->truth_outage_ds_max_m = std::max(out->truth_outage_ds_max_m, o.truth_max_circular_error_m);
+    }
+    out->truth_outage_ds_rms_m = tn ? std::sqrt(t2 / tn) : -1.0;
+    out->truth_horizontal_rms_m = truth_n ? std::sqrt(truth_h2 / static_cast<double>(truth_n)) : -1.0;
+  }
   out->faults = pp->fault_log();
   out->fault_counts = pp->fault_counts();
   out->alignment.navigation_start_s = NsToS(tm.nav_ns);
@@ -299,17 +360,18 @@ bool ReplayConfig::IsValid(std::string* why) const {
   return true;
 }
 
-Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config) {
+Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config,
+                              const ReferenceTrajectory* reference) {
   std::string why;
   if (!config.IsValid(&why)) return Error{ErrorCode::kBadUsage, "config", 0, why, "invalid value"};
   if (drive.imu.records.size() < 2) return BadInput(drive.meta.name, 0, "imu", "drive has no IMU data");
   ReplayResult r;
   Status s;
   switch (config.states) {
-    case 15: s = Run<15>(drive, config, &r); break;
-    case 21: s = Run<21>(drive, config, &r); break;
-    case 33: s = Run<33>(drive, config, &r); break;
-    default: s = Run<36>(drive, config, &r); break;
+    case 15: s = Run<15>(drive, config, reference, &r); break;
+    case 21: s = Run<21>(drive, config, reference, &r); break;
+    case 33: s = Run<33>(drive, config, reference, &r); break;
+    default: s = Run<36>(drive, config, reference, &r); break;
   }
   if (!s) return s.error();
   return r;

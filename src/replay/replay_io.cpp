@@ -180,24 +180,39 @@ Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const 
                     {"gyro_drift_deg_per_h", V3(r.alignment.gyro_drift_deg_per_h)},
                     {"accel_bias_ug", V3(r.alignment.accel_bias_ug)},
                     {"navigation_start_s", r.alignment.navigation_start_s}};
+  if (r.alignment.has_truth) {
+    s["alignment"]["truth_heading_error_arcmin"] = r.alignment.heading_error_arcmin;
+    s["alignment"]["truth_pitch_error_arcsec"] = r.alignment.pitch_error_arcsec;
+    s["alignment"]["truth_roll_error_arcsec"] = r.alignment.roll_error_arcsec;
+  }
   nlohmann::json outs = nlohmann::json::array();
   for (const auto& o : r.outages) {
     outs.push_back({{"start_s", o.start_s}, {"length_s", o.length_s},
                     {"end_circular_error_m", o.end_circular_error_m}, {"max_circular_error_m", o.max_circular_error_m},
                     {"end_velocity_error_enu_mps", V3(o.end_velocity_error_enu_mps)}, {"gnss_epochs", o.gnss_epochs}});
+    if (o.truth_end_circular_error_m >= 0) {
+      outs.back()["truth_end_circular_error_m"] = o.truth_end_circular_error_m;
+      outs.back()["truth_max_circular_error_m"] = o.truth_max_circular_error_m;
+    }
   }
   s["outages"] = outs;
   const auto& st = r.filter_stats;
   s["filter"] = {{"states", cfg.states}, {"covariance_steps", st.covariance_steps},
                  {"updates_accepted", st.updates_accepted}, {"updates_inflated", st.updates_inflated},
                  {"updates_rejected", st.updates_rejected}, {"position_rejected", st.position_rejected},
-                 {"velocity_rejected", st.velocity_rejected}, {"divergence_resets", st.divergence_resets},
+                 {"velocity_rejected", st.velocity_rejected}, {"gate_recoveries", st.gate_recoveries},
+                 {"divergence_resets", st.divergence_resets},
                  {"singular_innovations", st.singular_innovations}};
   s["metrics"] = {{"innovation_objective", r.innovation_objective},
                   {"rms_position_innovation_m", r.rms_position_innovation_m},
                   {"rms_velocity_innovation_mps", r.rms_velocity_innovation_mps},
                   {"outage_ds_rms_m", r.outage_ds_rms_m}, {"outage_ds_max_m", r.outage_ds_max_m},
                   {"nav_epochs", r.nav_epochs}};
+  if (r.truth_horizontal_rms_m >= 0) {
+    s["metrics"]["truth_horizontal_rms_m"] = r.truth_horizontal_rms_m;
+    s["metrics"]["truth_outage_ds_rms_m"] = r.truth_outage_ds_rms_m;
+    s["metrics"]["truth_outage_ds_max_m"] = r.truth_outage_ds_max_m;
+  }
   s["faults"] = {{"logged", r.faults.size()}, {"episodes", r.fault_counts.total_episodes()}};
   s["run"] = {{"wall_time_s", wall_time_s}};  // the only field that varies between identical runs
   {

@@ -1,5 +1,6 @@
 // sinsid replay DRIVE [--config FILE] [--outage START_S:LENGTH_S]...
 //               [--outage-every PERIOD_S:LENGTH_S] -o DIR [--force]
+#include <algorithm>
 #include <chrono>
 #include <fstream>
 #include <iostream>
@@ -7,6 +8,7 @@
 #include "commands.hpp"
 #include "sinsid/io/drive_file.hpp"
 #include "sinsid/replay/replay.hpp"
+#include "sinsid/sim/simulator.hpp"
 
 namespace sinsid::cli {
 namespace {
@@ -32,6 +34,7 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
     std::string drive, config, out;
     std::vector<std::string> outages;
     std::string every;
+    std::string truth;
     bool force = false;
   };
   auto a = std::make_shared<Args>();
@@ -40,6 +43,7 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
   sub->add_option("--outage", a->outages, "programmed GNSS outage START_S:LENGTH_S (repeatable)");
   sub->add_option("--outage-every", a->every, "periodic outages PERIOD_S:LENGTH_S after navigation starts");
   sub->add_option("-o,--output", a->out, "output folder")->required();
+  sub->add_option("--truth", a->truth, "simulator truth file: adds INS-minus-truth scores (does not affect the solution)");
   sub->add_flag("--force", a->force, "replace existing output files");
   sub->callback([&reg, a] {
     reg.action = [a]() -> int {
@@ -69,12 +73,29 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
       if (!cfg.IsValid(&why)) return Fail(Error{ErrorCode::kBadUsage, "config", 0, "", why});
       auto d = io::ReadDriveFile(a->drive);
       if (!d) return Fail(d.error());
-      auto r = replay::Replay(*d, cfg);
+      replay::ReferenceTrajectory ref;
+      if (!a->truth.empty()) {
+        auto t = sim::ReadTruth(a->truth);
+        if (!t) return Fail(t.error());
+        // Every k-th record, >= 50 Hz (linear interpolation between them).
+        const size_t k = std::max<size_t>(1, static_cast<size_t>(t->rate_hz / 100.0));
+        for (size_t i = 0; i < t->records.size(); i += k) {
+          const auto& tr = t->records[i];
+          ref.t_ns.push_back(tr.t_ns);
+          ref.position.push_back({tr.lat_rad, tr.lon_rad, tr.h_m});
+          ref.v_enu_mps.emplace_back(tr.v_enu_mps[0], tr.v_enu_mps[1], tr.v_enu_mps[2]);
+          ref.q_n_b.emplace_back(tr.q_n_b[0], tr.q_n_b[1], tr.q_n_b[2], tr.q_n_b[3]);
+        }
+      }
+      auto r = replay::Replay(*d, cfg, a->truth.empty() ? nullptr : &ref);
       if (!r) return Fail(r.error());
       const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       if (Status s = replay::WriteReplayOutputs(*r, cfg, *d, a->out, a->force, wall); !s) return Fail(s.error());
       std::cerr << "replay: " << r->nav_epochs << " navigation epochs, " << r->outages.size() << " outages";
       if (!r->outages.empty()) std::cerr << ", outage dS rms " << r->outage_ds_rms_m << " m, max " << r->outage_ds_max_m << " m";
+      if (r->truth_outage_ds_rms_m >= 0) {
+        std::cerr << " (vs truth: rms " << r->truth_outage_ds_rms_m << " m, max " << r->truth_outage_ds_max_m << " m)";
+      }
       std::cerr << ", " << wall << " s -> " << a->out << "\n";
       return 0;
     };

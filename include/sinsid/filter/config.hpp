@@ -48,6 +48,12 @@ struct GnssUpdateConfig {
   RobustAction action = RobustAction::kReject;
   /// Threshold on d2 = nu' S^-1 nu (3 dof); 16.27 = chi2_3 quantile 0.999.
   double chi2_threshold = 16.27;
+  /// Divergence protection of the gate: after this many consecutive rejected
+  /// updates of one kind (position or velocity), the next one is applied with
+  /// inflated S instead (as kInflate) and counted as a gate recovery. Without
+  /// it, an INS that drifted beyond the gate during an outage would reject
+  /// every later fix and never recover. 0 disables the recovery.
+  int max_consecutive_rejections = 5;
 };
 
 struct EskfConfig {

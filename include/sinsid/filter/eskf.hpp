@@ -74,6 +74,8 @@ struct FilterStats {
   int64_t updates_skipped = 0;
   int64_t position_rejected = 0;
   int64_t velocity_rejected = 0;
+  /// Updates applied with inflation after max_consecutive_rejections rejections.
+  int64_t gate_recoveries = 0;
   /// Covariance had a non-finite or non-positive diagonal entry and was reset
   /// to the configured prior (never a silent NaN).
   int64_t divergence_resets = 0;
@@ -160,6 +162,7 @@ class EskfT {
   Mat3 acc_R_n_b_dt_ = Mat3::Zero();
   Vec3 omega_last_b_ = Vec3::Zero();
   TimeNs t_last_ns_ = 0;
+  int rejected_run_[3] = {0, 0, 0};  ///< consecutive rejections per UpdateKind
   RtsRecorderT<N>* recorder_ = nullptr;
 };
 

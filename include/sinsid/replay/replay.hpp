@@ -74,7 +74,8 @@ struct InnovationRow {
 };
 struct OutageResult {
   double start_s = 0, length_s = 0;
-  double end_circular_error_m = 0, max_circular_error_m = 0;
+  double end_circular_error_m = 0, max_circular_error_m = 0;  ///< INS (antenna) minus GNSS
+  double truth_end_circular_error_m = -1, truth_max_circular_error_m = -1;  ///< INS minus truth; -1: no truth
   Vec3 end_velocity_error_enu_mps = Vec3::Zero();  ///< INS minus GNSS
   int gnss_epochs = 0;
 };
@@ -84,6 +85,9 @@ struct AlignmentResult {
   Vec3 gyro_drift_deg_per_h = Vec3::Zero();
   Vec3 accel_bias_ug = Vec3::Zero();
   double navigation_start_s = 0;
+  /// Alignment minus truth at navigation start (when the reference has attitude).
+  bool has_truth = false;
+  double heading_error_arcmin = 0, pitch_error_arcsec = 0, roll_error_arcsec = 0;
 };
 
 struct ReplayResult {
@@ -98,13 +102,26 @@ struct ReplayResult {
   /// Innovation likelihood: sum of nu' S^-1 nu + ln det S over applied GNSS updates.
   double innovation_objective = 0.0;
   double rms_position_innovation_m = 0.0, rms_velocity_innovation_mps = 0.0;
-  double outage_ds_rms_m = 0.0, outage_ds_max_m = 0.0;
+  double outage_ds_rms_m = 0.0, outage_ds_max_m = 0.0;   ///< end-of-outage dS RMS, max dS (vs GNSS)
+  double truth_outage_ds_rms_m = -1, truth_outage_ds_max_m = -1;  ///< the same against truth
+  double truth_horizontal_rms_m = -1;  ///< INS minus truth over all navigation epochs
   int64_t nav_epochs = 0;
+};
+
+/// A reference trajectory of the IMU (simulator truth), sorted by time.
+struct ReferenceTrajectory {
+  std::vector<TimeNs> t_ns;
+  std::vector<io::GeodeticPosition> position;
+  std::vector<Vec3> v_enu_mps;
+  std::vector<Quat> q_n_b;  ///< optional (empty or same size): scores the alignment
 };
 
 /// Run one replay. Errors: invalid config (names the key), drive without IMU
 /// data or without a position for alignment, numerical failure.
-Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config);
+/// `reference` (optional) adds INS-minus-truth scores to every outage and
+/// truth_* metrics; it does not influence the navigation solution.
+Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config,
+                              const ReferenceTrajectory* reference = nullptr);
 
 /// Write nav.csv, sensor_estimates.csv, innovations.csv, faults.csv,
 /// summary.json and config.resolved.json into `dir` (created; existing files

@@ -1,0 +1,154 @@
+// Replay engine: runs on simulated data, determinism across runs and threads,
+// no per-sample heap allocation, outage scoring, config errors.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <cstring>
+#include <new>
+#include <thread>
+
+#include "replay_test_util.hpp"
+
+// Allocation counter for this test executable (counts only while enabled).
+// GCC cannot see that these replacements pair malloc with free.
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+static std::atomic<bool> g_count{false};
+static std::atomic<int64_t> g_allocs{0};
+void* operator new(std::size_t n) {
+  if (g_count.load(std::memory_order_relaxed)) g_allocs.fetch_add(1, std::memory_order_relaxed);
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+namespace sinsid::replay {
+namespace {
+
+const sim::SimulationResult& Sim2() {
+  static const sim::SimulationResult r = test::Simulate(test::ShortScenarioJson(7, 2));
+  return r;
+}
+
+bool SameNav(const ReplayResult& a, const ReplayResult& b) {
+  return a.nav.size() == b.nav.size() &&
+         std::memcmp(a.nav.data(), b.nav.data(), a.nav.size() * sizeof(NavRow)) == 0 &&
+         a.innovation_objective == b.innovation_objective;
+}
+
+TEST(Replay, NavigatesASimulatedDriveCloseToTruth) {
+  const auto& s = Sim2();
+  const ReferenceTrajectory ref = test::Reference(s.truth);
+  auto r = Replay(s.drive, test::ConfigFor(), &ref);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  EXPECT_GT(r->nav.size(), 1000u);
+  // Aided navigation with 1 m GNSS: a few metres at most.
+  EXPECT_LT(r->truth_horizontal_rms_m, 3.0);
+  EXPECT_GT(r->truth_horizontal_rms_m, 0.0);
+  EXPECT_EQ(r->filter_stats.divergence_resets, 0);
+  // Alignment: tilt to a few arcmin, heading to a degree (short fine window).
+  const auto& t0 = s.truth.records.at(static_cast<size_t>(150 * s.truth.rate_hz));
+  EXPECT_NEAR(r->alignment.pitch_deg, t0.pitch_rad * kRadToDeg, 0.05);
+  EXPECT_NEAR(r->alignment.roll_deg, t0.roll_rad * kRadToDeg, 0.05);
+  double dh = r->alignment.heading_deg - t0.heading_rad * kRadToDeg;
+  dh = std::remainder(dh, 360.0);
+  EXPECT_LT(std::abs(dh), 1.0);
+  EXPECT_GT(r->filter_stats.updates_accepted, 100);
+}
+
+TEST(Replay, IdenticalAcrossRunsAndThreads) {
+  const auto& s = Sim2();
+  const ReplayConfig c = test::ConfigFor();
+  auto a = Replay(s.drive, c);
+  auto b = Replay(s.drive, c);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_TRUE(SameNav(*a, *b));
+  // Two concurrent replays of the same (shared, const) drive.
+  Expected<ReplayResult> t1 = Error{}, t2 = Error{};
+  std::thread th1([&] { t1 = Replay(s.drive, c); });
+  std::thread th2([&] { t2 = Replay(s.drive, c); });
+  th1.join();
+  th2.join();
+  ASSERT_TRUE(t1.ok() && t2.ok());
+  EXPECT_TRUE(SameNav(*a, *t1));
+  EXPECT_TRUE(SameNav(*a, *t2));
+}
+
+TEST(Replay, NoHeapAllocationPerSample) {
+  // Allocations must not grow with the number of IMU samples: compare a drive
+  // with 2x the driving at the same rate (output vectors grow geometrically).
+  const auto s4 = test::Simulate(test::ShortScenarioJson(7, 4));
+  ReplayConfig c = test::ConfigFor();
+  c.nav_output_rate_hz = 1.0;
+  auto count = [&](const io::Drive& d) {
+    g_allocs = 0;
+    g_count = true;
+    auto r = Replay(d, c);
+    g_count = false;
+    EXPECT_TRUE(r.ok());
+    return g_allocs.load();
+  };
+  const int64_t n2 = count(Sim2().drive), n4 = count(s4.drive);
+  const double samples2 = static_cast<double>(Sim2().drive.imu.records.size());
+  const double samples4 = static_cast<double>(s4.drive.imu.records.size());
+  RecordProperty("allocs_2", std::to_string(n2));
+  RecordProperty("allocs_4", std::to_string(n4));
+  EXPECT_LT(static_cast<double>(n4 - n2), 1e-3 * (samples4 - samples2)) << n2 << " vs " << n4;
+  EXPECT_LT(n4 - n2, 64) << n2 << " vs " << n4;
+}
+
+TEST(Replay, OutagesAreScoredAgainstGnssAndTruth) {
+  const auto& s = Sim2();
+  const ReferenceTrajectory ref = test::Reference(s.truth);
+  ReplayConfig c = test::ConfigFor();
+  c.outages = {{200.0, 10.0}, {300.0, 40.0}};
+  auto r = Replay(s.drive, c, &ref);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  ASSERT_EQ(r->outages.size(), 2u);
+  for (const auto& o : r->outages) {
+    EXPECT_GE(o.gnss_epochs, static_cast<int>(o.length_s) - 1);
+    EXPECT_GT(o.truth_end_circular_error_m, 0.0);
+    EXPECT_GE(o.max_circular_error_m, o.end_circular_error_m);
+  }
+  // Free inertial error grows with outage length.
+  EXPECT_GT(r->outages[1].truth_max_circular_error_m, r->outages[0].truth_max_circular_error_m);
+  // Programmed outages: one every 100 s after navigation starts.
+  c.outages.clear();
+  c.outage_every_period_s = 100;
+  c.outage_every_length_s = 20;
+  auto p = Replay(s.drive, c);
+  ASSERT_TRUE(p.ok());
+  ASSERT_GE(p->outages.size(), 2u);
+  EXPECT_DOUBLE_EQ(p->outages[0].start_s, 250.0);
+  EXPECT_DOUBLE_EQ(p->outages[1].start_s, 350.0);
+}
+
+TEST(Replay, BadConfigNamesTheKey) {
+  auto c = ReplayConfigFromJson(nlohmann::json::parse(R"({"states": 16})"), "cfg.json");
+  ASSERT_FALSE(c.ok());
+  EXPECT_EQ(c.error().field, "states");
+  auto u = ReplayConfigFromJson(nlohmann::json::parse(R"({"filtre": {}})"), "cfg.json");
+  ASSERT_FALSE(u.ok());
+  EXPECT_EQ(u.error().field, "filtre");
+  EXPECT_EQ(u.error().ExitStatus(), 2);
+  auto f = ReplayConfigFromJson(nlohmann::json::parse(R"({"filter": {"gyro_bias_tau_s": "x"}})"), "cfg.json");
+  ASSERT_FALSE(f.ok());
+  EXPECT_NE(f.error().ToString().find("gyro_bias_tau_s"), std::string::npos) << f.error().ToString();
+}
+
+TEST(Replay, ResolvedConfigLoadsBack) {
+  ReplayConfig c = test::ConfigFor();
+  c.states = 21;
+  c.outages = {{10, 5}};
+  auto back = ReplayConfigFromJson(ToJson(c), "resolved");
+  ASSERT_TRUE(back.ok()) << back.error().ToString();
+  EXPECT_EQ(back->states, 21);
+  EXPECT_EQ(ToJson(*back).dump(), ToJson(c).dump());
+}
+
+}  // namespace
+}  // namespace sinsid::replay
