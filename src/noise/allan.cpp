@@ -2,9 +2,16 @@
 
 #include <Eigen/Core>
 
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
+#include <new>
+#include <vector>
 
 namespace sinsid::noise {
 
@@ -124,6 +131,55 @@ bool AllanOptions::IsValid(std::string* why) const {
 
 namespace {
 
+// Scratch array of doubles for the running sum (80 MB at 10^7 samples). On
+// Linux it is 2 MiB aligned and advised for transparent huge pages: with
+// 4 KiB pages the first-touch page faults alone cost ~200 ms on a VM.
+class ScratchArray {
+ public:
+  explicit ScratchArray(size_t n) {
+    constexpr size_t kAlign = size_t{2} << 20;
+    const size_t bytes = std::max<size_t>(kAlign, (n * sizeof(double) + kAlign - 1) / kAlign * kAlign);
+    data_ = static_cast<double*>(std::aligned_alloc(kAlign, bytes));
+    if (!data_) throw std::bad_alloc();
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    madvise(data_, bytes, MADV_HUGEPAGE);  // advisory; failure only costs time
+#endif
+  }
+  ~ScratchArray() { std::free(data_); }
+  ScratchArray(const ScratchArray&) = delete;
+  ScratchArray& operator=(const ScratchArray&) = delete;
+  double& operator[](size_t i) { return data_[i]; }
+  [[nodiscard]] const double* data() const { return data_; }
+
+ private:
+  double* data_ = nullptr;
+};
+
+// sum_k (c_k - 2 b_k + a_k)^2 over len terms with 8 independent accumulators
+// (vectorisable without reassociation) combined in a fixed order. Built for
+// AVX2 and baseline x86-64 (runtime dispatch); both clones perform the same
+// IEEE operations in the same order (no FMA: ISO C++ mode disables
+// contraction), so the result is bitwise identical on every CPU.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && \
+    !defined(__SANITIZE_ADDRESS__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+double SumSquaredSecondDifferences(const double* a, const double* b, const double* c, size_t len) {
+  double acc[8] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+  size_t k = 0;
+  for (; k + 8 <= len; k += 8)
+    for (size_t j = 0; j < 8; ++j) {
+      const double d = (c[k + j] + a[k + j]) - 2.0 * b[k + j];
+      acc[j] += d * d;
+    }
+  double tail = 0.0;
+  for (; k < len; ++k) {
+    const double d = (c[k] + a[k]) - 2.0 * b[k];
+    tail += d * d;
+  }
+  return ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail;
+}
+
 void SetInterval(double confidence, PowerLawNoise type, size_t n, AllanPoint* p) {
   p->edf_noise = type;
   p->edf = OverlappingAvarEdf(n, p->m, type);
@@ -164,25 +220,26 @@ Expected<AllanCurve> ComputeAllanDeviation(const double* y, size_t n, double rat
   if (!(rate_hz > 0.0) || !std::isfinite(rate_hz))
     return Error{ErrorCode::kBadUsage, "", 0, "rate_hz", "sample rate must be positive"};
   if (n < 8) return BadInput("", 0, "samples", "need at least 8 samples for an Allan curve, got " + std::to_string(n));
-  // Mean (compensated sum), then the running sum of the centred signal.
-  long double mean_acc = 0.0L;
-  for (size_t k = 0; k < n; ++k) {
-    if (!std::isfinite(y[k])) return BadInput("", static_cast<int64_t>(k + 1), "sample", "not a finite number");
-    mean_acc += y[k];
+  // Centre the signal (docs/noise.md sec. 1): AVAR is invariant to the mean
+  // (the second difference cancels a linear trend of theta exactly), so the
+  // mean only has to keep theta small; y - y[0] is exact for samples within a
+  // factor 2 of y[0] (Sterbenz), so a 9.8 m/s^2 offset costs no digits.
+  const Eigen::Map<const Eigen::ArrayXd> yv(y, static_cast<Eigen::Index>(n));
+  if (!yv.allFinite()) {
+    size_t k = 0;
+    while (std::isfinite(y[k])) ++k;
+    return BadInput("", static_cast<int64_t>(k + 1), "sample", "not a finite number");
   }
-  const double mean = static_cast<double>(mean_acc / static_cast<long double>(n));
-  Eigen::VectorXd theta(static_cast<Eigen::Index>(n + 1));
+  const double y0 = y[0];
+  const double mean_dev = (yv - y0).sum() / static_cast<double>(n);
+  // theta_k = sum_{j<k} (y_j - mean): plain double running sum. Its values
+  // stay ~ sigma sqrt(n) for noise, so the rounding of one add (~1e-16
+  // relative to theta) is far below the second differences (test
+  // Allan.PrecisionWithLargeMean: 1e-8 against a long-double reference, with
+  // a 9.8 m/s^2 mean and with a strong ramp).
+  ScratchArray theta(n + 1);
   theta[0] = 0.0;
-  {
-    double s = 0.0, c = 0.0;  // Kahan summation keeps theta exact to ~1 ulp
-    for (size_t k = 0; k < n; ++k) {
-      const double v = (y[k] - mean) - c;
-      const double t = s + v;
-      c = (t - s) - v;
-      s = t;
-      theta[static_cast<Eigen::Index>(k + 1)] = s;
-    }
-  }
+  for (size_t k = 0; k < n; ++k) theta[k + 1] = theta[k] + ((y[k] - y0) - mean_dev);
   // Averaging factors.
   std::vector<size_t> ms;
   const size_t m_max = std::min(n / 2, static_cast<size_t>(std::floor(opt.max_m_fraction * static_cast<double>(n))));
@@ -192,21 +249,39 @@ Expected<AllanCurve> ComputeAllanDeviation(const double* y, size_t n, double rat
     const size_t m = static_cast<size_t>(mf);
     if (ms.empty() || m != ms.back()) ms.push_back(m);
   }
+  // Sum of squared second differences for every m, blocked over k: a block
+  // theta[k0, k0 + B) is shared by all m while it is in cache, and for octave
+  // spacing theta[k0 + 2m, ..) of one m is theta[k0 + m', ..) of the next
+  // (m' = 2m), so the memory traffic per block is ~(number of distinct
+  // offsets) x B instead of 3 x B per m (the plain loop is memory-bound at
+  // 10^7 samples). Block partial sums are accumulated with Kahan compensation.
+  constexpr size_t kBlock = 8192;
+  std::vector<double> ss(ms.size(), 0.0), ss_c(ms.size(), 0.0);
+  const size_t L0 = n + 1 - 2 * ms.front();  // longest range (smallest m)
+  for (size_t k0 = 0; k0 < L0; k0 += kBlock) {
+    for (size_t i = 0; i < ms.size(); ++i) {
+      const size_t m = ms[i], L = n + 1 - 2 * m;
+      if (k0 >= L) break;  // L decreases with m
+      const size_t len = std::min(kBlock, L - k0);
+      const double part = SumSquaredSecondDifferences(theta.data() + k0, theta.data() + k0 + m, theta.data() + k0 + 2 * m, len);
+      const double v = part - ss_c[i];
+      const double t = ss[i] + v;
+      ss_c[i] = (t - ss[i]) - v;
+      ss[i] = t;
+    }
+  }
   AllanCurve curve;
   curve.rate_hz = rate_hz;
   curve.n_samples = n;
   curve.confidence = opt.confidence;
   const double tau0 = 1.0 / rate_hz;
-  for (size_t m : ms) {
-    const Eigen::Index L = static_cast<Eigen::Index>(n + 1 - 2 * m);
-    const Eigen::Index mi = static_cast<Eigen::Index>(m);
-    // Eigen's vectorised reduction over the three shifted views (fixed order: deterministic).
-    const double ss = (theta.segment(2 * mi, L) - 2.0 * theta.segment(mi, L) + theta.segment(0, L)).squaredNorm();
+  for (size_t i = 0; i < ms.size(); ++i) {
+    const size_t m = ms[i], L = n + 1 - 2 * m;
     AllanPoint p;
     p.m = m;
     p.tau_s = static_cast<double>(m) * tau0;
-    p.n_terms = static_cast<size_t>(L);
-    p.avar = ss / (2.0 * static_cast<double>(m) * static_cast<double>(m) * static_cast<double>(L));
+    p.n_terms = L;
+    p.avar = ss[i] / (2.0 * static_cast<double>(m) * static_cast<double>(m) * static_cast<double>(L));
     p.adev = std::sqrt(p.avar);
     curve.points.push_back(p);
   }

@@ -47,15 +47,47 @@ Eigen::Matrix<T, 3, 3> AccA(const T* p) {
   return A;
 }
 
+// q_dot = 0.5 q (x) (0, omega) for q = q_b0_bk = (w, x, y, z) and body rates
+// (imu_tk's computeOmegaSkew matrix applied to q).
+template <class T>
+void QuatRate(const Eigen::Matrix<T, 3, 1>& w, const T* q, T* out) {
+  out[0] = 0.5 * (-w[0] * q[1] - w[1] * q[2] - w[2] * q[3]);
+  out[1] = 0.5 * (w[0] * q[0] + w[2] * q[2] - w[1] * q[3]);
+  out[2] = 0.5 * (w[1] * q[0] - w[2] * q[1] + w[0] * q[3]);
+  out[3] = 0.5 * (w[2] * q[0] + w[1] * q[1] - w[0] * q[2]);
+}
+
+// One classical RK4 step of q_dot = 0.5 q (x) omega with omega linear in time
+// (omega0 at the start, their mean at the midpoint, omega1 at the end), then
+// renormalised: imu_tk's quatIntegrationStepRK4.
+template <class T>
+void Rk4Step(const Eigen::Matrix<T, 3, 1>& w0, const Eigen::Matrix<T, 3, 1>& w1, double dt, T* q) {
+  const Eigen::Matrix<T, 3, 1> wm = (w0 + w1) * 0.5;
+  T k1[4], k2[4], k3[4], k4[4], tmp[4];
+  QuatRate(w0, q, k1);
+  for (int i = 0; i < 4; ++i) tmp[i] = q[i] + (0.5 * dt) * k1[i];
+  QuatRate(wm, tmp, k2);
+  for (int i = 0; i < 4; ++i) tmp[i] = q[i] + (0.5 * dt) * k2[i];
+  QuatRate(wm, tmp, k3);
+  for (int i = 0; i < 4; ++i) tmp[i] = q[i] + dt * k3[i];
+  QuatRate(w1, tmp, k4);
+  for (int i = 0; i < 4; ++i) q[i] += (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+  using std::sqrt;
+  const T norm = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+  for (int i = 0; i < 4; ++i) q[i] /= norm;
+}
+
 // Rotate the gravity direction of pose i into pose i+1 with the compensated
-// gyro rates omega = G (y - b) integrated between them (trapezoidal rate,
-// exact exponential per step): residual R_i_j^T g_i - g_j (imu_tk's residual).
+// gyro rates omega = G (y - b) integrated over [t_k0, t_k1]: residual
+// R_b0_b1^T g_0 - g_1 (imu_tk's residual). Integration: RK4 (imu_tk) or
+// trapezoidal rate with the exact exponential per step.
 struct GyroResidual {
   const std::vector<Vec3>* y;  ///< gyro, nominal SI, initial bias removed
   const std::vector<double>* t_s;
-  size_t k0, k1;               ///< integrate over [t_k0, t_k1]
+  size_t k0, k1;
   Vec3 g0, g1;
   bool with_bias;
+  bool rk4;
   template <class T>
   bool operator()(const T* p, const T* pb, T* r) const {
     Eigen::Matrix<T, 3, 3> G;
@@ -67,11 +99,15 @@ struct GyroResidual {
     for (size_t k = k0; k < k1; ++k) {
       const Eigen::Matrix<T, 3, 1> w_next = G * ((*y)[k + 1].template cast<T>() - b);
       const double dt = (*t_s)[k + 1] - (*t_s)[k];
-      const Eigen::Matrix<T, 3, 1> phi = (w_prev + w_next) * (0.5 * dt);
-      T dq[4], qn[4];
-      ceres::AngleAxisToQuaternion(phi.data(), dq);
-      ceres::QuaternionProduct(q, dq, qn);  // q_b0_bk+1 = q_b0_bk (x) exp(phi)
-      for (int i = 0; i < 4; ++i) q[i] = qn[i];
+      if (rk4) {
+        Rk4Step(w_prev, w_next, dt, q);
+      } else {
+        const Eigen::Matrix<T, 3, 1> phi = (w_prev + w_next) * (0.5 * dt);
+        T dq[4], qn[4];
+        ceres::AngleAxisToQuaternion(phi.data(), dq);
+        ceres::QuaternionProduct(q, dq, qn);  // q_b0_bk+1 = q_b0_bk (x) exp(phi)
+        for (int i = 0; i < 4; ++i) q[i] = qn[i];
+      }
       w_prev = w_next;
     }
     const T qc[4] = {q[0], -q[1], -q[2], -q[3]};
@@ -83,13 +119,37 @@ struct GyroResidual {
   }
 };
 
-std::vector<StaticInterval> SelectCentred(const std::vector<StaticInterval>& iv, int n) {
+// The intervals with at least n samples, and the n samples taken from each.
+std::vector<StaticInterval> SelectWindows(const std::vector<StaticInterval>& iv, int n, PoseSampleSelection sel) {
   std::vector<StaticInterval> out;
   const size_t ns = static_cast<size_t>(n);
   for (const StaticInterval& s : iv) {
     if (s.size() < ns) continue;
-    const size_t b = s.begin + (s.size() - ns) / 2;
+    const size_t b = sel == PoseSampleSelection::kCentred ? s.begin + (s.size() - ns) / 2 : s.begin;
     out.push_back({b, b + ns});
+  }
+  return out;
+}
+
+// Pose pairs of the gyro cost (GyroCostDefinition).
+std::vector<GyroPair> MakeGyroPairs(const std::vector<StaticInterval>& intervals, const std::vector<StaticInterval>& selected,
+                                    int n_min, GyroCostDefinition def) {
+  std::vector<StaticInterval> dirs;
+  if (def == GyroCostDefinition::kImuTk) {
+    for (const StaticInterval& s : intervals)
+      if (s.size() >= static_cast<size_t>(n_min)) dirs.push_back(s);
+  } else {
+    dirs = selected;
+  }
+  std::vector<GyroPair> out;
+  for (size_t i = 0; i + 1 < dirs.size(); ++i) {
+    GyroPair p;
+    p.dir0 = dirs[i];
+    p.dir1 = dirs[i + 1];
+    p.k0 = dirs[i].end - 1;
+    // imu_tk: up to the last sample before interval i+1 (its gyro_idx1).
+    p.k1 = def == GyroCostDefinition::kImuTk ? dirs[i + 1].begin - 1 : dirs[i + 1].begin;
+    out.push_back(p);
   }
   return out;
 }
@@ -202,7 +262,7 @@ Expected<MultiPosResult> CalibrateMultiPosition(const TriadSeries& acc, const Tr
   if ((opt.acc_raw.counts_per_si.array() <= 0.0).any()) {
     const auto iv = DetectStaticIntervals(acc.xyz, 6.0 * th0, opt.window);
     std::vector<Vec3> means;
-    for (const StaticInterval& s : SelectCentred(iv, opt.interval_n_samples)) {
+    for (const StaticInterval& s : SelectWindows(iv, opt.interval_n_samples, opt.acc_selection)) {
       Vec3 m = Vec3::Zero();
       for (size_t k = s.begin; k < s.end; ++k) m += acc.xyz[k];
       means.push_back(m / static_cast<double>(s.size()));
@@ -227,7 +287,7 @@ Expected<MultiPosResult> CalibrateMultiPosition(const TriadSeries& acc, const Tr
   std::array<double, 9> best_p{};
   for (int mult = opt.threshold_multiplier_min; mult <= opt.threshold_multiplier_max; ++mult) {
     const auto iv = DetectStaticIntervals(acc.xyz, mult * th0, opt.window);
-    const auto sel = SelectCentred(iv, opt.interval_n_samples);
+    const auto sel = SelectWindows(iv, opt.interval_n_samples, opt.acc_selection);
     if (static_cast<int>(sel.size()) < opt.min_num_intervals) continue;
     std::array<double, 9> p{};
     // Bias start: centre of the ellipsoid through the pose means in nominal SI.
@@ -283,28 +343,29 @@ Expected<MultiPosResult> CalibrateMultiPosition(const TriadSeries& acc, const Tr
   }
 
   // 3. Gyro: bias from the initial static interval, then the rotation residuals.
-  size_t n_init = 0;
-  while (n_init < n && gyro.t_s[n_init] < gyro.t_s[0] + opt.init_static_duration_s) ++n_init;
+  const size_t n_init = InitialIntervalSize(gyro.t_s, opt.init_static_duration_s);
   Vec3 bg = Vec3::Zero();
   for (size_t k = 0; k < n_init; ++k) bg += yg[k];
   bg /= static_cast<double>(std::max<size_t>(n_init, 1));
   std::vector<Vec3> yg0(n);
   for (size_t k = 0; k < n; ++k) yg0[k] = yg[k] - bg;
-  std::vector<Vec3> gdir;
-  for (const StaticInterval& s : res.selected) {
+  res.gyro_cost_definition = opt.gyro_cost;
+  res.gyro_pairs = MakeGyroPairs(res.intervals, res.selected, opt.interval_n_samples, opt.gyro_cost);
+  const bool rk4 = opt.gyro_cost == GyroCostDefinition::kImuTk;
+  auto direction = [&](const StaticInterval& s) {
     Vec3 m = Vec3::Zero();
     for (size_t k = s.begin; k < s.end; ++k) m += A * (ya[k] - ca.bias);
-    gdir.push_back(m.normalized());
-  }
+    return Vec3(m.normalized());
+  };
+  std::vector<GyroResidual> gres;
+  for (const GyroPair& pr : res.gyro_pairs)
+    gres.push_back({&yg0, &gyro.t_s, pr.k0, pr.k1, direction(pr.dir0), direction(pr.dir1), opt.optimize_gyro_bias, rk4});
   std::array<double, 9> pg{};
   std::array<double, 3> pb{};
   ceres::Problem gp;
-  for (size_t i = 0; i + 1 < res.selected.size(); ++i) {
-    const size_t k0 = res.selected[i].end - 1, k1 = res.selected[i + 1].begin;
-    gp.AddResidualBlock(new ceres::AutoDiffCostFunction<GyroResidual, 3, 9, 3>(
-                            new GyroResidual{&yg0, &gyro.t_s, k0, k1, gdir[i], gdir[i + 1], opt.optimize_gyro_bias}),
-                        nullptr, pg.data(), pb.data());
-  }
+  for (const GyroResidual& f : gres)
+    gp.AddResidualBlock(new ceres::AutoDiffCostFunction<GyroResidual, 3, 9, 3>(new GyroResidual(f)), nullptr, pg.data(),
+                        pb.data());
   if (!opt.optimize_gyro_bias) gp.SetParameterBlockConstant(pb.data());
   ceres::Solver::Summary gsum;
   ceres::Solve(CalOptions(), &gp, &gsum);
@@ -322,6 +383,10 @@ Expected<MultiPosResult> CalibrateMultiPosition(const TriadSeries& acc, const Tr
   }
   res.notes.push_back("gyro bias = mean over the first " + std::to_string(opt.init_static_duration_s) +
                       " s (includes the Earth rate projection, <= 7.3e-5 rad/s)");
+  res.notes.push_back(opt.gyro_cost == GyroCostDefinition::kImuTk
+                          ? "gyro cost (imu_tk): gravity directions over whole static intervals, RK4 over the motion only"
+                          : "gyro cost (windows): gravity directions over the selected samples, trapezoid + exponential "
+                            "between the selected windows");
 
   // Per-pose residuals (before any re-expression: the physics does not change).
   for (size_t i = 0; i < res.selected.size(); ++i) {
@@ -339,11 +404,9 @@ Expected<MultiPosResult> CalibrateMultiPosition(const TriadSeries& acc, const Tr
     }
     pr.mean_acc_mps2 = m / static_cast<double>(pr.end - pr.begin);
     pr.acc_rms_mps2 = std::sqrt(ss / static_cast<double>(pr.end - pr.begin));
-    if (i + 1 < res.selected.size()) {
-      GyroResidual f{&yg0, &gyro.t_s, res.selected[i].end - 1, res.selected[i + 1].begin, gdir[i], gdir[i + 1],
-                     opt.optimize_gyro_bias};
+    if (i < gres.size()) {
       double r[3];
-      f(pg.data(), pb.data(), r);
+      gres[i](pg.data(), pb.data(), r);
       pr.gyro_residual = Vec3(r[0], r[1], r[2]);
     }
     res.poses.push_back(pr);
@@ -386,17 +449,17 @@ double GyroCostImuTk(const TriadSeries& acc, const TriadSeries& gyro, const Mult
   const Mat3 Ag = gc.T * gc.K.asDiagonal();
   std::vector<Vec3> w(gyro.xyz.size());
   for (size_t k = 0; k < w.size(); ++k) w[k] = Ag * (gyro.xyz[k] - gc.B);  // calibrated rad/s
-  std::vector<Vec3> gdir;
-  for (const StaticInterval& s : sel.selected) {
+  auto direction = [&](const StaticInterval& s) {
     Vec3 m = Vec3::Zero();
     for (size_t k = s.begin; k < s.end; ++k) m += A * (acc.xyz[k] - ac.B);
-    gdir.push_back(m.normalized());
-  }
+    return Vec3(m.normalized());
+  };
   const double p_id[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
   const double pb[3] = {0, 0, 0};
+  const bool rk4 = sel.gyro_cost_definition == GyroCostDefinition::kImuTk;
   double cost = 0.0;
-  for (size_t i = 0; i + 1 < sel.selected.size(); ++i) {
-    GyroResidual f{&w, &gyro.t_s, sel.selected[i].end - 1, sel.selected[i + 1].begin, gdir[i], gdir[i + 1], false};
+  for (const GyroPair& pr : sel.gyro_pairs) {
+    const GyroResidual f{&w, &gyro.t_s, pr.k0, pr.k1, direction(pr.dir0), direction(pr.dir1), false, rk4};
     double r[3];
     f(p_id, pb, r);
     cost += 0.5 * (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);

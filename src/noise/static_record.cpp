@@ -264,10 +264,19 @@ std::vector<StaticInterval> DetectStaticIntervals(const std::vector<Vec3>& x, do
   return out;
 }
 
+size_t InitialIntervalSize(const std::vector<double>& t_s, double duration_s) {
+  if (t_s.empty()) return 0;
+  const double t_end = t_s[0] + duration_s;
+  if (t_end >= t_s.back()) return t_s.size();
+  // First sample at or after t_end, then the nearer of it and its predecessor (ties: the later one).
+  const size_t i1 = static_cast<size_t>(std::lower_bound(t_s.begin(), t_s.end(), t_end) - t_s.begin());
+  const size_t idx = (i1 > 0 && t_end - t_s[i1 - 1] < t_s[i1] - t_end) ? i1 - 1 : i1;
+  return idx + 1;
+}
+
 double InitialVarianceNorm(const std::vector<Vec3>& x, const std::vector<double>& t_s, double duration_s) {
-  if (x.empty()) return 0.0;
-  size_t n = 0;
-  while (n < x.size() && t_s[n] < t_s[0] + duration_s) ++n;
+  if (x.empty() || t_s.size() != x.size()) return 0.0;
+  const size_t n = InitialIntervalSize(t_s, duration_s);
   if (n < 2) return 0.0;
   Vec3 mean = Vec3::Zero();
   for (size_t k = 0; k < n; ++k) mean += x[k];

@@ -1,6 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <random>
+#include <vector>
 
 #include "noise/sim_noise.hpp"
 #include "sinsid/noise/allan.hpp"
@@ -119,5 +122,66 @@ TEST(Allan, DiscreteModelFormulasMatchSimulation) {
       }
     }
     EXPECT_NEAR(sum_log / npts, 0.0, 0.1) << "case " << ci;
+  }
+}
+
+// Long accelerometer-like records with a large mean (9.80665 m/s^2, white
+// noise 1e-3, quantised to 1e-4), without and with a strong ramp (0.5 m/s^2
+// over the record: theta then reaches ~6e4): the AVAR must agree with a
+// long-double reference computed directly from the raw samples (64-bit
+// mantissa: ~1e-9 relative here), i.e. the centring and the running sum cost
+// no digits.
+TEST(Allan, PrecisionWithLargeMean) {
+  const size_t n = 1'000'000;
+  for (double ramp : {0.0, 0.5}) {
+    std::mt19937_64 rng(99);
+    std::normal_distribution<double> nd(0.0, 1e-3);
+    std::vector<double> y(n);
+    for (size_t k = 0; k < n; ++k)
+      y[k] = std::round((9.80665 + ramp * static_cast<double>(k) / n + nd(rng)) / 1e-4) * 1e-4;
+    auto c = ComputeAllanDeviation(y.data(), n, 100.0, {.points_per_octave = 1});
+    ASSERT_TRUE(c.ok());
+    std::vector<long double> S(n + 1, 0.0L);
+    for (size_t k = 0; k < n; ++k) S[k + 1] = S[k] + static_cast<long double>(y[k]);
+    for (const AllanPoint& p : c->points) {
+      if (p.m > 2048) break;
+      const size_t m = p.m, L = n + 1 - 2 * m;
+      long double ss = 0.0L;
+      for (size_t k = 0; k < L; ++k) {
+        const long double d = S[k + 2 * m] - 2.0L * S[k + m] + S[k];
+        ss += d * d;
+      }
+      const double ref = static_cast<double>(ss / (2.0L * m * m * L));
+      EXPECT_NEAR(p.avar / ref, 1.0, 1e-8) << "ramp " << ramp << " m " << m;
+      EXPECT_EQ(p.n_terms, L);
+    }
+  }
+}
+
+// The blocked evaluation (blocks of 8192 terms, 8 lanes) equals the direct sum for
+// sizes around the block boundaries and both spacings.
+TEST(Allan, BlockedSumMatchesDirect) {
+  for (size_t n : {8u, 4095u, 8191u, 8193u, 16390u, 40000u}) {
+    std::mt19937_64 rng(n);
+    std::normal_distribution<double> nd(0.0, 1.0);
+    std::vector<double> y(n);
+    for (double& v : y) v = nd(rng);
+    for (int ppo : {1, 3}) {
+      auto c = ComputeAllanDeviation(y.data(), n, 10.0, {.points_per_octave = ppo, .max_m_fraction = 0.5});
+      ASSERT_TRUE(c.ok());
+      double mean = 0.0;
+      for (double v : y) mean += v;
+      mean /= static_cast<double>(n);
+      std::vector<double> th(n + 1, 0.0);
+      for (size_t k = 0; k < n; ++k) th[k + 1] = th[k] + (y[k] - mean);
+      for (const AllanPoint& p : c->points) {
+        const size_t m = p.m, L = n + 1 - 2 * m;
+        double ss = 0.0;
+        for (size_t k = 0; k < L; ++k) ss += std::pow(th[k + 2 * m] - 2.0 * th[k + m] + th[k], 2);
+        EXPECT_NEAR(p.avar / (ss / (2.0 * m * m * L)), 1.0, 1e-10) << "n " << n << " m " << m;
+        EXPECT_NEAR(p.tau_s, static_cast<double>(m) / 10.0, 1e-12);
+      }
+      EXPECT_LE(c->points.back().m, n / 2);
+    }
   }
 }

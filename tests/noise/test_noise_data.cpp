@@ -111,15 +111,6 @@ TEST(NoiseData, XsensMultiPositionVsImuTk) {
   auto acc = ReadImuTkTriad((d / "xsens_acc.mat").string());
   auto gyr = ReadImuTkTriad((d / "xsens_gyro.mat").string());
   ASSERT_TRUE(acc.ok() && gyr.ok());
-  MultiPosOptions o;  // imu_tk's example settings
-  o.acc_raw.offset_counts = Vec3::Constant(32768.0);
-  o.acc_raw.counts_per_si = Vec3::Zero();  // ellipsoid start
-  o.gyro_raw.offset_counts = Vec3::Constant(32768.0);
-  o.gyro_raw.counts_per_si = Vec3::Constant(6258.0);
-  const auto t0 = std::chrono::steady_clock::now();
-  auto r = CalibrateMultiPosition(*acc, *gyr, o);
-  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  ASSERT_TRUE(r.ok()) << r.error().ToString();
   // imu_tk's printed result (datasets/README.md).
   ImuTkTriad ia, ig;
   ia.T << 1, -0.0033593, -0.00890639, 0, 1, -0.0213341, 0, 0, 1;
@@ -128,26 +119,64 @@ TEST(NoiseData, XsensMultiPositionVsImuTk) {
   ig.T << 1, 0.00593634, 0.00111101, 0.00808812, 1, -0.0535569, 0.0253067, -0.0025513, 1;
   ig.K = Vec3(0.000209295, 0.000209899, 0.000209483);
   ig.B = Vec3(32777.1, 32459.8, 32511.8);
-  const double acc_theirs = AccCostImuTk(*acc, *r, ia, o.gravity_mps2);
-  const double gyr_theirs = GyroCostImuTk(*acc, *gyr, *r, ia, ig);
-  std::printf("xsens: %zu poses, multiplier %d, %.1f ms\n", r->selected.size(), r->threshold_multiplier, ms);
-  std::printf("acc cost ours %.6f (imu_tk printed 0.120131; imu_tk calib on our samples %.6f)\n", r->acc_cost, acc_theirs);
-  std::printf("gyro cost ours %.6f (imu_tk printed 0.00150696; imu_tk calib on our pose pairs %.6f)\n", r->gyro_cost, gyr_theirs);
-  std::printf("acc K %.8f %.8f %.8f B %.1f %.1f %.1f T01 %.6f T02 %.6f T12 %.6f\n", r->acc_imutk.K.x(), r->acc_imutk.K.y(),
-              r->acc_imutk.K.z(), r->acc_imutk.B.x(), r->acc_imutk.B.y(), r->acc_imutk.B.z(), r->acc_imutk.T(0, 1),
-              r->acc_imutk.T(0, 2), r->acc_imutk.T(1, 2));
-  std::printf("gyro K %.9f %.9f %.9f T:\n%s\n", r->gyro_imutk.K.x(), r->gyro_imutk.K.y(), r->gyro_imutk.K.z(),
-              nlohmann::json(ToJson(r->gyro_imutk)["T"]).dump().c_str());
-  // Same samples, same cost: our minimiser must not be worse than imu_tk's result.
-  EXPECT_LE(r->acc_cost, acc_theirs * 1.0001);
-  EXPECT_LE(r->acc_cost, 0.120131 * 1.05);
-  EXPECT_LE(r->gyro_cost, gyr_theirs * 1.0001);
-  // The parameters agree with imu_tk's.
-  for (int i = 0; i < 3; ++i) {
-    EXPECT_NEAR(r->acc_imutk.K[i] / ia.K[i], 1.0, 2e-3);
-    EXPECT_NEAR(r->acc_imutk.B[i], ia.B[i], 5.0);
-    EXPECT_NEAR(r->gyro_imutk.K[i] / ig.K[i], 1.0, 5e-3);
+  const double kImuTkAccCost = 0.120131, kImuTkGyroCost = 0.00150696;  // imu_tk's console output
+  struct Variant {
+    const char* name;
+    PoseSampleSelection sel;
+    GyroCostDefinition gyro;
+  };
+  for (const Variant& v : {Variant{"imu_tk definitions (first 100 samples, motion-only RK4)", PoseSampleSelection::kFirst,
+                                   GyroCostDefinition::kImuTk},
+                           Variant{"centred 100 samples, selected-window gyro cost", PoseSampleSelection::kCentred,
+                                   GyroCostDefinition::kSelectedWindows}}) {
+    MultiPosOptions o;  // imu_tk's example settings
+    o.acc_raw.offset_counts = Vec3::Constant(32768.0);
+    o.acc_raw.counts_per_si = Vec3::Zero();  // ellipsoid start
+    o.gyro_raw.offset_counts = Vec3::Constant(32768.0);
+    o.gyro_raw.counts_per_si = Vec3::Constant(6258.0);
+    o.acc_selection = v.sel;
+    o.gyro_cost = v.gyro;
+    const auto t0 = std::chrono::steady_clock::now();
+    auto r = CalibrateMultiPosition(*acc, *gyr, o);
+    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    ASSERT_TRUE(r.ok()) << r.error().ToString();
+    const double acc_theirs = AccCostImuTk(*acc, *r, ia, o.gravity_mps2);
+    const double gyr_theirs_printed = GyroCostImuTk(*acc, *gyr, *r, ia, ig);
+    // The gyro bias is not fitted (mean of the initial interval) and the
+    // gravity directions come from the accelerometer calibration; the .calib
+    // files round both (B to 0.1 count moves the cost by 0.2 %): compare
+    // imu_tk's gyro T, K with the bias and the directions held equal to ours.
+    ImuTkTriad ig_b = ig;
+    ig_b.B = r->gyro_imutk.B;
+    const double gyr_theirs = GyroCostImuTk(*acc, *gyr, *r, r->acc_imutk, ig_b);
+    std::printf("xsens [%s]: %zu poses, multiplier %d, %.1f ms\n", v.name, r->selected.size(), r->threshold_multiplier, ms);
+    std::printf("  acc cost ours %.6f, imu_tk calib on our samples %.6f (imu_tk printed %.6f)\n", r->acc_cost, acc_theirs,
+                kImuTkAccCost);
+    std::printf("  gyro cost ours %.8f, imu_tk calib on our pose pairs %.8f (with its rounded B %.8f; imu_tk printed "
+                "%.8f)\n", r->gyro_cost, gyr_theirs, gyr_theirs_printed, kImuTkGyroCost);
+    std::printf("  acc K %.8f %.8f %.8f B %.1f %.1f %.1f T01 %.6f T02 %.6f T12 %.6f\n", r->acc_imutk.K.x(),
+                r->acc_imutk.K.y(), r->acc_imutk.K.z(), r->acc_imutk.B.x(), r->acc_imutk.B.y(), r->acc_imutk.B.z(),
+                r->acc_imutk.T(0, 1), r->acc_imutk.T(0, 2), r->acc_imutk.T(1, 2));
+    std::printf("  gyro K %.9f %.9f %.9f T %s\n", r->gyro_imutk.K.x(), r->gyro_imutk.K.y(), r->gyro_imutk.K.z(),
+                nlohmann::json(ToJson(r->gyro_imutk)["T"]).dump().c_str());
+    // Same samples, same cost: our minimiser must not be worse than imu_tk's result.
+    EXPECT_LE(r->acc_cost, acc_theirs * 1.0001);
+    EXPECT_LE(r->gyro_cost, gyr_theirs * 1.0001);
+    if (v.gyro == GyroCostDefinition::kImuTk) {
+      // imu_tk's own definitions reproduce its printed selection and costs.
+      EXPECT_EQ(r->threshold_multiplier, 6);
+      EXPECT_NEAR(r->acc_cost / kImuTkAccCost, 1.0, 1e-3);
+      EXPECT_NEAR(r->gyro_cost / kImuTkGyroCost, 1.0, 1e-4);
+    } else {
+      EXPECT_LE(r->acc_cost, kImuTkAccCost * 1.05);
+    }
+    // The parameters agree with imu_tk's.
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_NEAR(r->acc_imutk.K[i] / ia.K[i], 1.0, 2e-3);
+      EXPECT_NEAR(r->acc_imutk.B[i], ia.B[i], 5.0);
+      EXPECT_NEAR(r->gyro_imutk.K[i] / ig.K[i], 1.0, 5e-3);
+    }
+    EXPECT_NEAR(r->acc_imutk.T(1, 2), ia.T(1, 2), 2e-3);
+    EXPECT_NEAR(r->gyro_imutk.T(1, 2), ig.T(1, 2), 3e-3);
   }
-  EXPECT_NEAR(r->acc_imutk.T(1, 2), ia.T(1, 2), 2e-3);
-  EXPECT_NEAR(r->gyro_imutk.T(1, 2), ig.T(1, 2), 3e-3);
 }

@@ -10,7 +10,7 @@ namespace sinsid::cli {
 namespace {
 
 struct CalArgs {
-  std::string acc, gyro, out_dir;
+  std::string acc, gyro, out_dir, gyro_cost = "imu_tk", acc_samples = "first";
   double gravity = 9.81744, init_s = 50.0, offset = 0.0, gyro_cps = 1.0, acc_cps = 0.0;
   bool raw_counts = false, force = false, rescale = false;
 };
@@ -30,6 +30,12 @@ int Run(const CalArgs& a) {
   auto gyr = ReadImuTkTriad(a.gyro);
   if (!gyr) return Fail(gyr.error());
   MultiPosOptions o;
+  if (a.gyro_cost == "imu_tk") o.gyro_cost = GyroCostDefinition::kImuTk;
+  else if (a.gyro_cost == "windows") o.gyro_cost = GyroCostDefinition::kSelectedWindows;
+  else return Fail(Error{ErrorCode::kBadUsage, "", 0, "--gyro-cost", "expected imu_tk or windows, got '" + a.gyro_cost + "'"});
+  if (a.acc_samples == "first") o.acc_selection = PoseSampleSelection::kFirst;
+  else if (a.acc_samples == "centred") o.acc_selection = PoseSampleSelection::kCentred;
+  else return Fail(Error{ErrorCode::kBadUsage, "", 0, "--acc-samples", "expected first or centred, got '" + a.acc_samples + "'"});
   o.gravity_mps2 = a.gravity;
   o.init_static_duration_s = a.init_s;
   o.rescale_counts = a.rescale;
@@ -43,7 +49,9 @@ int Run(const CalArgs& a) {
     return Fail(st.error());
   nlohmann::json rep = {{"format", "sinsid-calibrate-static"}, {"version", 1}, {"acc_file", a.acc}, {"gyro_file", a.gyro},
                         {"gravity_mps2", a.gravity}, {"threshold_multiplier", r->threshold_multiplier},
-                        {"acc_cost_mps2_sq", r->acc_cost}, {"gyro_cost", r->gyro_cost}, {"n_poses", r->selected.size()},
+                        {"acc_cost_mps2_sq", r->acc_cost}, {"gyro_cost", r->gyro_cost},
+                        {"gyro_cost_definition", a.gyro_cost}, {"acc_samples", a.acc_samples},
+                        {"n_poses", r->selected.size()},
                         {"imu_tk_equivalent", {{"accel", ToJson(r->acc_imutk)}, {"gyro", ToJson(r->gyro_imutk)}}},
                         {"notes", r->notes}};
   for (auto [m, c] : r->cost_per_multiplier) rep["cost_per_multiplier"].push_back({m, c});
@@ -74,6 +82,10 @@ void Register_calibrate_static(CLI::App& app, CommandRegistry& reg) {
   c->add_option("--offset-counts", a->offset, "raw counts: zero offset (e.g. 32768)");
   c->add_option("--acc-counts-per-si", a->acc_cps, "counts per m/s^2 (0: estimated)");
   c->add_option("--gyro-counts-per-si", a->gyro_cps, "counts per rad/s (nominal start)");
+  c->add_option("--gyro-cost", a->gyro_cost,
+                 "imu_tk: whole-interval gravity directions, motion-only RK4 (default); windows: selected samples, "
+                 "trapezoid + exponential between them");
+  c->add_option("--acc-samples", a->acc_samples, "samples per interval for the accelerometer fit: first (imu_tk) or centred");
   c->add_flag("--rescale-counts", a->rescale, "re-express with the fitted scale rounded to 3 digits");
   c->add_flag("--force", a->force, "overwrite existing outputs");
   c->callback([a, &reg] { reg.action = [a] { return Run(*a); }; });

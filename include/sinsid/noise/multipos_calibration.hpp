@@ -47,6 +47,25 @@ nlohmann::json ToJson(const ImuTkTriad& t);
 ImuTkTriad ToImuTk(const sensor::TriadCalibration& c, const RawCountsConversion& raw);
 sensor::TriadCalibration FromImuTk(const ImuTkTriad& t, const RawCountsConversion& raw);
 
+/// Which samples of a static interval enter the accelerometer fit.
+enum class PoseSampleSelection {
+  kFirst,    ///< the first interval_n_samples (imu_tk's extractIntervalsSamples)
+  kCentred,  ///< the centred interval_n_samples (away from the transitions)
+};
+
+/// Definition of the gyro cost r_i = R_i^T g_i - g_{i+1} (docs/noise.md sec. 4).
+enum class GyroCostDefinition {
+  /// imu_tk's: g_i = mean of the calibrated accelerometer over the whole
+  /// static interval i; rates integrated from the last sample of interval i to
+  /// the sample before interval i+1 (the motion only), RK4 on the quaternion
+  /// with omega at both ends and their mean at the midpoint, renormalised.
+  kImuTk,
+  /// g_i from the selected accelerometer samples; integrated from the last
+  /// selected sample of pose i to the first of pose i+1 (also static parts),
+  /// trapezoidal rate with the exact exponential per step.
+  kSelectedWindows,
+};
+
 struct MultiPosOptions {
   double gravity_mps2 = 9.81744;       ///< local gravity magnitude (imu_tk example value)
   double init_static_duration_s = 50.0;
@@ -56,6 +75,8 @@ struct MultiPosOptions {
   int threshold_multiplier_min = 2;
   int threshold_multiplier_max = 10;
   bool acc_use_means = false;          ///< one residual per interval (mean) instead of per sample
+  PoseSampleSelection acc_selection = PoseSampleSelection::kFirst;
+  GyroCostDefinition gyro_cost = GyroCostDefinition::kImuTk;
   bool optimize_gyro_bias = false;
   /// Raw conversions used for the fit. counts_per_si <= 0 on an accelerometer
   /// axis: estimated by an axis-aligned ellipsoid fit. The gyro scale must be given.
@@ -75,13 +96,21 @@ struct PoseResidual {
   Vec3 gyro_residual = Vec3::Zero();   ///< to the next pose: R^T g_i - g_{i+1} (unit vectors); 0 for the last
 };
 
+/// The samples behind one gyro residual (indices into the series).
+struct GyroPair {
+  StaticInterval dir0, dir1;       ///< accelerometer samples averaged for g_i, g_{i+1}
+  size_t k0 = 0, k1 = 0;           ///< rates integrated over [t_k0, t_k1]
+};
+
 struct MultiPosResult {
   sensor::ImuCalibration calibration;  ///< SI, relative to the raw conversions below
   RawCountsConversion acc_raw, gyro_raw;
   ImuTkTriad acc_imutk, gyro_imutk;    ///< the same result in imu_tk's form
   int threshold_multiplier = 0;
   double acc_cost = 0.0;   ///< 0.5 sum (g - |x|)^2, (m/s^2)^2 (imu_tk's printed residual)
-  double gyro_cost = 0.0;  ///< 0.5 sum |R^T g_i - g_{i+1}|^2
+  double gyro_cost = 0.0;  ///< 0.5 sum |R^T g_i - g_{i+1}|^2 (definition gyro_cost_definition)
+  GyroCostDefinition gyro_cost_definition = GyroCostDefinition::kImuTk;
+  std::vector<GyroPair> gyro_pairs;        ///< one per residual
   std::vector<StaticInterval> intervals;   ///< detected (chosen multiplier)
   std::vector<StaticInterval> selected;    ///< centred interval_n_samples of each usable interval
   std::vector<PoseResidual> poses;
@@ -94,7 +123,8 @@ Expected<MultiPosResult> CalibrateMultiPosition(const TriadSeries& acc, const Tr
                                                 const MultiPosOptions& opt);
 
 /// Costs of an imu_tk-form calibration on the selection of `sel` (the same
-/// samples and pose pairs), for an apples-to-apples comparison.
+/// samples and pose pairs, the same gyro cost definition), for an
+/// apples-to-apples comparison.
 double AccCostImuTk(const TriadSeries& acc, const MultiPosResult& sel, const ImuTkTriad& acc_cal, double g_mps2);
 double GyroCostImuTk(const TriadSeries& acc, const TriadSeries& gyro, const MultiPosResult& sel,
                      const ImuTkTriad& acc_cal, const ImuTkTriad& gyro_cal);

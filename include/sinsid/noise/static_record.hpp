@@ -64,7 +64,12 @@ struct StaticInterval {
 /// (units of x squared). O(n) with running sums.
 std::vector<StaticInterval> DetectStaticIntervals(const std::vector<Vec3>& x, double threshold, int window = 101);
 
-/// |per-axis variance| of x over the samples with t_s < t_s[0] + duration_s.
+/// Number of samples of the initial interval of `duration_s`: up to and
+/// including the sample nearest to t_s[0] + duration_s (imu_tk's
+/// DataInterval::initialInterval); all samples when the record is shorter.
+size_t InitialIntervalSize(const std::vector<double>& t_s, double duration_s);
+
+/// |per-axis variance| (unbiased) of x over the initial interval of duration_s.
 double InitialVarianceNorm(const std::vector<Vec3>& x, const std::vector<double>& t_s, double duration_s);
 
 struct DriveStaticOptions {
