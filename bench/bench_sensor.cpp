@@ -1,5 +1,7 @@
 // Primary processing throughput: ns per raw sample, 1 kHz -> 100 Hz, six
-// channels (the replay budget is ~140 ns per raw sample in total).
+// channels. The replay budget is 0.5 s per hour of 1-kHz data (~140 ns per
+// raw sample) in total, <= 60 ns of it for the primary processing with the
+// robust filter on (docs/primary-processing.md §9).
 #include <benchmark/benchmark.h>
 
 #include <cmath>

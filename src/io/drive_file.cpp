@@ -100,7 +100,7 @@ class Writer {
 
 /// Read-only view of the whole file, mapped populated (one bulk fault-in;
 /// see core/bulk_allocator.hpp for why page faults matter here).
-class MappedFile {
+class MappedFile final : public MappedRegion {
  public:
   explicit MappedFile(const std::string& path) {
     fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
@@ -112,12 +112,18 @@ class MappedFile {
       ok_ = true;
       return;
     }
+    // Populate read-only (no copy-on-write copies up front), then allow
+    // writes: a written page is copied privately on first write.
     void* p = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd_, 0);
     if (p == MAP_FAILED) return;
+    if (::mprotect(p, size_, PROT_READ | PROT_WRITE) != 0) {
+      ::munmap(p, size_);
+      return;
+    }
     data_ = static_cast<const char*>(p);
     ok_ = true;
   }
-  ~MappedFile() {
+  ~MappedFile() override {
     if (data_ != nullptr) ::munmap(const_cast<char*>(data_), size_);
     if (fd_ >= 0) ::close(fd_);
   }
@@ -274,7 +280,8 @@ Status WriteDriveFile(const Drive& drive, const std::string& path, bool overwrit
 }
 
 Expected<Drive> ReadDriveFile(const std::string& path, const LoadOptions& opt) {
-  const MappedFile file(path);
+  auto mapping = std::make_shared<MappedFile>(path);
+  const MappedFile& file = *mapping;
   if (!file.ok()) return IoError(path, "cannot open for reading");
   Reader r(file, path);
   char magic[8];
@@ -335,10 +342,14 @@ Expected<Drive> ReadDriveFile(const std::string& path, const LoadOptions& opt) {
     const uint64_t actual = XXH3_64bits(src, bytes);
     if (stored != actual) return BadInput(path, 0, "section " + name, "checksum mismatch (corrupt file)");
     XXH3_64bits_update(trailer, &actual, sizeof actual);
-    // Copy-construct straight from the mapping (no zero-fill pass first).
+    // Zero-copy: the samples stay in the mapped page cache (see sample_array.hpp).
     using T = typename std::decay_t<decltype(out)>::value_type;
-    const T* first = reinterpret_cast<const T*>(src);
-    out.assign(first, first + count);
+    T* first = reinterpret_cast<T*>(const_cast<char*>(src));
+    if constexpr (std::is_same_v<std::decay_t<decltype(out)>, SampleArray<T>>) {
+      out = SampleArray<T>::View(mapping, first, count);
+    } else {
+      out.assign(first, first + count);
+    }
     return {};
   };
   std::vector<GnssDiskRecord> g;

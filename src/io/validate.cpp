@@ -169,13 +169,46 @@ Status ValidateDrive(const Drive& drive, const std::string& file, const LoadOpti
     e.line = 0;
     return e;
   };
-  ImuRecordChecker ic(opt, imu.gyro_signal, imu.accel_signal);
-  for (size_t i = 0; i < n; ++i) {
-    if (Status s = ic.Check(imu.records[i], file, 0); !s) return at(s, "imu record", i);
-    if (!imu.temperature.empty()) {
-      if (Status s = ic.CheckTemperature(imu.temperature[i], file, 0); !s) return at(s, "imu record", i);
+  // Fast pre-scan: all records strictly increasing in time, finite and within
+  // the limits (rates for increments judged against the step). The detailed
+  // per-record checks below run only from the first suspicious record on.
+  size_t first_bad = n;
+  {
+    const bool gi = imu.gyro_signal == GyroSignal::kAngleIncrement_rad;
+    const bool ai = imu.accel_signal == AccelSignal::kVelocityIncrement_mps;
+    const double wmax = opt.max_abs_rate_radps, fmax = opt.max_abs_specific_force_mps2;
+    for (size_t i = 0; i < n; ++i) {
+      const ImuRecord& r = imu.records[i];
+      const double dt = i > 0 ? NsToS(r.t_ns - imu.records[i - 1].t_ns) : 0.0;
+      bool ok = i == 0 || r.t_ns > imu.records[i - 1].t_ns;
+      const double gl = gi ? wmax * dt : wmax, al = ai ? fmax * dt : fmax;
+      for (int k = 0; k < 3; ++k) {
+        // Written so that NaN fails the comparison; the first increment is
+        // only checked for finiteness (its interval is unknown).
+        ok &= std::abs(r.gyro[k]) <= gl || (i == 0 && gi && std::isfinite(r.gyro[k]));
+        ok &= std::abs(r.accel[k]) <= al || (i == 0 && ai && std::isfinite(r.accel[k]));
+      }
+      if (!ok) {
+        first_bad = i;
+        break;
+      }
     }
+  }
+  ImuRecordChecker ic(opt, imu.gyro_signal, imu.accel_signal);
+  if (first_bad > 0 && first_bad < n) ic.Accept(imu.records[first_bad - 1]);
+  for (size_t i = first_bad; i < n; ++i) {
+    if (Status s = ic.Check(imu.records[i], file, 0); !s) return at(s, "imu record", i);
     ic.Accept(imu.records[i]);
+  }
+  for (size_t i = 0; i < imu.temperature.size(); ++i) {
+    const ImuTemperature& t = imu.temperature[i];
+    bool ok = true;
+    for (int k = 0; k < 3; ++k) {
+      ok &= t.gyro_degC[k] >= opt.min_temperature_degC && t.gyro_degC[k] <= opt.max_temperature_degC;
+      ok &= t.accel_degC[k] >= opt.min_temperature_degC && t.accel_degC[k] <= opt.max_temperature_degC;
+    }
+    if (ok) continue;
+    if (Status s = ic.CheckTemperature(t, file, 0); !s) return at(s, "imu record", i);
   }
   GnssEpochChecker gc(opt);
   for (size_t i = 0; i < drive.gnss.size(); ++i) {

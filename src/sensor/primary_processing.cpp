@@ -5,9 +5,22 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "sinsid/io/validate.hpp"
+
+// PP §9: Push() is compiled twice, for AVX2 and for the baseline x86-64
+// target, and the loader picks one (GCC function multi-versioning). AVX2 here
+// only means VEX-encoded SSE2 code (three-operand instructions, fewer register
+// copies); neither version uses FMA, so both give bit-identical results. Off
+// under the sanitizers and for other compilers/architectures.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_ADDRESS__) && \
+    !defined(__SANITIZE_UNDEFINED__)
+#define SINSID_PP_HOT_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define SINSID_PP_HOT_CLONES
+#endif
 
 namespace sinsid::sensor {
 namespace {
@@ -181,27 +194,51 @@ void PrimaryProcessor::Init() {
                      ((gyro ? gyro_inc : accel_inc) ? dt_nom_s : 1.0);
     const double lim = gyro ? c.saturation.gyro_limit_radps : c.saturation.accel_limit_mps2;
     sat_limit_[ch] = (c.saturation.enabled && lim > 0.0) ? lim * sat_factor : kInf;
+    sat_below_[ch] = std::nextafter(sat_limit_[ch], 0.0);  // |u| >= limit <=> |u| > sat_below_
     const double floor = gyro ? c.predictor.gyro_noise_floor_radps : c.predictor.accel_noise_floor_mps2;
     var_floor_[ch] = floor * floor;
   }
+  // Fast path (PP §9): the first sample count at which the noise-scale EWMA
+  // weight is lambda (n lambda >= 1, the exact test of FilterChannel) and the
+  // tests are on; disabled detectors get thresholds that never fire.
+  constexpr int64_t kNever = std::numeric_limits<int64_t>::max();
+  const double n_est = 1.0 / lambda_scale_;
+  int64_t n_ewma = kNever;  // absurd time constants: slow path only
+  if (n_est < 1e15) {
+    n_ewma = std::max<int64_t>(1, static_cast<int64_t>(n_est) - 2);
+    while (static_cast<double>(n_ewma) * lambda_scale_ < 1.0) ++n_ewma;
+  }
+  fast_min_accepted_ = std::max<int64_t>(n_ewma, c.predictor.warmup_samples);
+  stuck_min_run_ = c.stuck.enabled ? c.stuck.min_samples : kNever;
+  spike_z2_fast_ = c.spike.enabled ? spike_z2_ : kInf;
+  cusum_h_fast_ = c.step.enabled ? c.step.cusum_threshold_sigma : kInf;
+  gof_window_fast_ = c.gof.enabled ? static_cast<uint32_t>(c.gof.window_samples) : std::numeric_limits<uint32_t>::max();
   log_.reserve(static_cast<size_t>(c.fault_log.capacity));
   Reset();
 }
 
 void PrimaryProcessor::Reset() {
-  ch_ = {};
+  f_ = {};
+  fast_ready_ = false;
+  smoother_ready_ = false;
+  gof_countdown_ = 0;
+  gof_window_start_ = true;
+  fast_clean_ = false;
+  stuck_restart_lazy_ = false;
+  inv_dt_ns_ = 0;
+  inv_dt_ = 0.0;
+  u_scale_dt_ns_ = 0;
   has_prev_ = false;
   t_prev_ns_ = 0;
   interval_start_ns_ = 0;
   sample_index_ = 0;
-  omega_prev_b_.setZero();
-  f_prev_b_.setZero();
-  alpha_.setZero();
-  v_.setZero();
+  for (size_t i = 0; i < 3; ++i) {
+    rate_prev_[i].setZero();
+    sum_[i].setZero();
+    d_prev_[i].setZero();
+  }
   beta_.setZero();
   scul_.setZero();
-  dalpha_prev_.setZero();
-  dv_prev_.setZero();
   n_in_interval_ = 0;
   faulty_in_interval_ = 0;
   mask_in_interval_ = 0;
@@ -214,6 +251,7 @@ void PrimaryProcessor::Reset() {
   const float Tg[3] = {tg, tg, tg}, Ta[3] = {ta, ta, ta};
   UpdateCompensation(0, Tg, true);
   UpdateCompensation(1, Ta, true);
+  UpdateCompensationLanes();  // also when a reference temperature is not finite
 }
 
 void PrimaryProcessor::SetCalibration(const ImuCalibration& calibration) {
@@ -260,6 +298,16 @@ void PrimaryProcessor::UpdateCompensation(int triad, const float* T_degC, bool f
   }
   for (int i = 0; i < 3; ++i) cp.T_degC[static_cast<size_t>(i)] = T_degC[i];
   cp.valid = true;
+  UpdateCompensationLanes();
+}
+
+void PrimaryProcessor::UpdateCompensationLanes() {
+  for (size_t i = 0; i < 3; ++i) {
+    for (size_t j = 0; j < 3; ++j) A_lanes_[i][j] = Lanes(comp_[0].A(Eigen::Index(i), Eigen::Index(j)), comp_[1].A(Eigen::Index(i), Eigen::Index(j)));
+    b_lanes_[i] = Lanes(comp_[0].b[Eigen::Index(i)], comp_[1].b[Eigen::Index(i)]);
+    T_eval_degC_[i] = comp_[0].T_degC[i];
+    T_eval_degC_[i + 3] = comp_[1].T_degC[i];
+  }
 }
 
 // ---------------------------------------------------------------------------
@@ -279,7 +327,8 @@ int64_t PrimaryProcessor::LogEvent(const FaultEvent& e) {
 
 void PrimaryProcessor::OpenEpisode(int c, FaultType type, FaultAction action, TimeNs t_ns, int64_t index,
                                    int64_t duration, double statistic, double threshold) {
-  auto& s = ch_[static_cast<size_t>(c)];
+  auto& f = f_;
+  const auto cu = static_cast<size_t>(c);
   FaultEvent e;
   e.t_ns = t_ns;
   e.sample_index = index;
@@ -289,8 +338,8 @@ void PrimaryProcessor::OpenEpisode(int c, FaultType type, FaultAction action, Ti
   e.action = action;
   e.statistic = statistic;
   e.threshold = threshold;
-  s.open_event = LogEvent(e);
-  s.open_type = static_cast<int8_t>(type);
+  f.open_event[cu] = LogEvent(e);
+  f.open_type[cu] = static_cast<int8_t>(type);
   counts_.samples[static_cast<size_t>(type)] += duration;
 }
 
@@ -307,15 +356,16 @@ FaultAction PrimaryProcessor::ActionOf(Counteraction a) const {
 // Robust digital filter of one channel (PP §3, §5). y: recorded value, u: its
 // rate equivalent. Returns the cleaned rate-equivalent value.
 
-inline __attribute__((always_inline)) double PrimaryProcessor::FilterChannel(
+double PrimaryProcessor::FilterChannel(
     int c, double y, double u, bool invalid, bool gap, TimeNs t_ns, int64_t index, double* predicted,
     int8_t* fault_out) {
-  auto& s = ch_[static_cast<size_t>(c)];
+  auto& f = f_;
+  const auto cu = static_cast<size_t>(c);
   const auto& cfg = cfg_;
   const bool finite = std::isfinite(u);
   const bool robust = cfg.robust_filter_enabled;
 
-  if (!s.init) {
+  if (!f.init[cu]) {
     *predicted = finite ? u : 0.0;
     if (!finite || (invalid && robust && cfg.dropout.enabled)) {
       // Nothing known yet: the value is unusable and no prediction exists.
@@ -323,20 +373,20 @@ inline __attribute__((always_inline)) double PrimaryProcessor::FilterChannel(
       OpenEpisode(c, FaultType::kDropout, FaultAction::kReplacedByPrediction, t_ns, index, 1, 0.0, 0.0);
       return 0.0;
     }
-    s.level = u;
-    s.slope = 0.0;
-    s.last_good = u;
-    s.stuck_ref = y;
-    s.stuck_run = 1;
-    s.stuck_start_index = index;
-    s.stuck_start_t_ns = t_ns;
-    s.snap_level = u;
-    s.snap_slope = 0.0;
-    s.snap_var = 0.0;
-    s.n_accepted = 1;
-    s.init = true;
-    s.open_type = -1;
-    s.open_event = -1;
+    f.level[cu] = u;
+    f.slope[cu] = 0.0;
+    f.last_good[cu] = u;
+    f.stuck_ref[cu] = y;
+    f.stuck_run[cu] = 1;
+    f.stuck_start_index[cu] = index;
+    f.stuck_start_t_ns[cu] = t_ns;
+    f.snap_level[cu] = u;
+    f.snap_slope[cu] = 0.0;
+    f.snap_var[cu] = 0.0;
+    f.n_accepted[cu] = 1;
+    f.init[cu] = true;
+    f.open_type[cu] = -1;
+    f.open_event[cu] = -1;
     *fault_out = -1;
     return u;
   }
@@ -344,20 +394,20 @@ inline __attribute__((always_inline)) double PrimaryProcessor::FilterChannel(
   if (!robust) {
     // Filter off: only non-finite values are caught (held), so that a NaN
     // never reaches the navigation increments.
-    *predicted = s.last_good;
+    *predicted = f.last_good[cu];
     if (!finite) {
       *fault_out = static_cast<int8_t>(FaultType::kDropout);
-      if (s.open_type == static_cast<int8_t>(FaultType::kDropout)) {
-        if (s.open_event >= 0) ++log_[static_cast<size_t>(s.open_event)].duration_samples;
+      if (f.open_type[cu] == static_cast<int8_t>(FaultType::kDropout)) {
+        if (f.open_event[cu] >= 0) ++log_[static_cast<size_t>(f.open_event[cu])].duration_samples;
         ++counts_.samples[static_cast<size_t>(FaultType::kDropout)];
       } else {
         OpenEpisode(c, FaultType::kDropout, FaultAction::kHeldLastGood, t_ns, index, 1, 0.0, 0.0);
       }
-      return s.last_good;
+      return f.last_good[cu];
     }
-    s.open_type = -1;
-    s.open_event = -1;
-    s.last_good = u;
+    f.open_type[cu] = -1;
+    f.open_event[cu] = -1;
+    f.last_good[cu] = u;
     *fault_out = -1;
     return u;
   }
@@ -365,10 +415,10 @@ inline __attribute__((always_inline)) double PrimaryProcessor::FilterChannel(
   const bool trend = cfg.predictor.model == PredictorModel::kLocalTrend;
   if (gap && finite && !invalid) {
     // After a time gap the one-step predictor is meaningless: restart its level.
-    s.level = u;
-    s.slope = 0.0;
+    f.level[cu] = u;
+    f.slope[cu] = 0.0;
   }
-  double p = s.level + s.slope;  // PP eq. (3.1); slope stays 0 for the local level
+  double p = f.level[cu] + f.slope[cu];  // PP eq. (3.1); slope stays 0 for the local level
 
   int8_t fault = -1;
   double stat = 0.0, thr = 0.0;
@@ -381,41 +431,41 @@ inline __attribute__((always_inline)) double PrimaryProcessor::FilterChannel(
   }
   bool run_restarted = false;
   if (finite && !invalid) {
-    if (std::fabs(y - s.stuck_ref) <= stuck_tol_[static_cast<size_t>(c)]) {
-      ++s.stuck_run;
+    if (std::fabs(y - f.stuck_ref[cu]) <= stuck_tol_[static_cast<size_t>(c)]) {
+      ++f.stuck_run[cu];
     } else {
-      s.stuck_ref = y;
-      s.stuck_run = 1;
-      s.stuck_start_index = index;
-      s.stuck_start_t_ns = t_ns;
+      f.stuck_ref[cu] = y;
+      f.stuck_run[cu] = 1;
+      f.stuck_start_index[cu] = index;
+      f.stuck_start_t_ns[cu] = t_ns;
       run_restarted = true;
     }
-    if (fault < 0 && cfg.stuck.enabled && s.stuck_run >= cfg.stuck.min_samples) {
+    if (fault < 0 && cfg.stuck.enabled && f.stuck_run[cu] >= cfg.stuck.min_samples) {
       fault = static_cast<int8_t>(FaultType::kStuck);
-      stat = static_cast<double>(s.stuck_run);
+      stat = static_cast<double>(f.stuck_run[cu]);
       thr = cfg.stuck.min_samples;
-      if (s.stuck_run == cfg.stuck.min_samples) {
+      if (f.stuck_run[cu] == cfg.stuck.min_samples) {
         // Detection: rewind the predictor to the start of the run and coast
         // from there, so the replacement does not follow the stuck value.
-        s.level = s.snap_level;
-        s.slope = s.snap_slope;
-        s.var = s.snap_var;
-        for (int64_t k = 1; k < s.stuck_run; ++k) {
-          s.level += s.slope;
-          s.slope *= cfg.predictor.slope_decay_during_fault;
+        f.level[cu] = f.snap_level[cu];
+        f.slope[cu] = f.snap_slope[cu];
+        f.var[cu] = f.snap_var[cu];
+        for (int64_t k = 1; k < f.stuck_run[cu]; ++k) {
+          f.level[cu] += f.slope[cu];
+          f.slope[cu] *= cfg.predictor.slope_decay_during_fault;
         }
-        p = s.level + s.slope;
+        p = f.level[cu] + f.slope[cu];
       }
     }
   }
 
   const double e = finite ? u - p : 0.0;
-  double z = e * s.inv_scale;
-  const bool warm = s.n_accepted >= cfg.predictor.warmup_samples;
+  double z = e * f.inv_scale[cu];
+  const bool warm = f.n_accepted[cu] >= cfg.predictor.warmup_samples;
   bool reset = false;
   if (fault < 0 && !gap && warm && cfg.spike.enabled) {
     if (z * z > spike_z2_) {  // PP eq. (3.3)
-      if (++s.outlier_run > cfg.spike.max_length_samples) {
+      if (++f.outlier_run[cu] > cfg.spike.max_length_samples) {
         reset = true;
         stat = z * z;
       } else {
@@ -424,7 +474,7 @@ inline __attribute__((always_inline)) double PrimaryProcessor::FilterChannel(
         thr = spike_z2_;
       }
     } else {
-      s.outlier_run = 0;
+      f.outlier_run[cu] = 0;
     }
   }
 
@@ -432,23 +482,23 @@ inline __attribute__((always_inline)) double PrimaryProcessor::FilterChannel(
   *fault_out = fault;
   if (fault >= 0) {
     // Counteraction; the predictor coasts (PP §5).
-    s.level = p;
-    s.slope *= cfg.predictor.slope_decay_during_fault;
+    f.level[cu] = p;
+    f.slope[cu] *= cfg.predictor.slope_decay_during_fault;
     const auto type = static_cast<FaultType>(fault);
     Counteraction act = ActionFor(cfg, type);
     if (!finite && act == Counteraction::kFlagOnly) act = Counteraction::kReplaceByPrediction;
     double clean = act == Counteraction::kReplaceByPrediction ? p
-                   : act == Counteraction::kHoldLastGood     ? s.last_good
+                   : act == Counteraction::kHoldLastGood     ? f.last_good[cu]
                                                              : u;
     if (type == FaultType::kSaturation && !(std::fabs(clean) >= std::fabs(u) && clean * u > 0.0)) {
       // The true value is at least the recorded (limit) value in magnitude (PP §5.3).
       clean = u;
     }
-    if (s.open_type == fault) {
-      if (s.open_event >= 0) ++log_[static_cast<size_t>(s.open_event)].duration_samples;
+    if (f.open_type[cu] == fault) {
+      if (f.open_event[cu] >= 0) ++log_[static_cast<size_t>(f.open_event[cu])].duration_samples;
       ++counts_.samples[static_cast<size_t>(fault)];
     } else if (type == FaultType::kStuck) {
-      OpenEpisode(c, type, ActionOf(act), s.stuck_start_t_ns, s.stuck_start_index, s.stuck_run, stat, thr);
+      OpenEpisode(c, type, ActionOf(act), f.stuck_start_t_ns[cu], f.stuck_start_index[cu], f.stuck_run[cu], stat, thr);
     } else {
       OpenEpisode(c, type, ActionOf(act), t_ns, index, 1, stat, thr);
     }
@@ -459,11 +509,11 @@ inline __attribute__((always_inline)) double PrimaryProcessor::FilterChannel(
     // Persistent outliers: a level change larger than the spike threshold.
     // The open spike episode is re-classified as a step; the predictor
     // restarts at the new level and this sample is accepted (PP §5.5).
-    if (s.open_type == static_cast<int8_t>(FaultType::kSpike)) {
+    if (f.open_type[cu] == static_cast<int8_t>(FaultType::kSpike)) {
       const auto spike = static_cast<size_t>(FaultType::kSpike), step = static_cast<size_t>(FaultType::kStep);
       int64_t dur = cfg.spike.max_length_samples;
-      if (s.open_event >= 0) {
-        auto& ev = log_[static_cast<size_t>(s.open_event)];
+      if (f.open_event[cu] >= 0) {
+        auto& ev = log_[static_cast<size_t>(f.open_event[cu])];
         ev.type = FaultType::kStep;
         ev.action = FaultAction::kPredictorReset;
         dur = ev.duration_samples;
@@ -477,78 +527,78 @@ inline __attribute__((always_inline)) double PrimaryProcessor::FilterChannel(
     } else {
       OpenEpisode(c, FaultType::kStep, FaultAction::kPredictorReset, t_ns, index, 0, stat, spike_z2_);
     }
-    s.level = u;
-    s.slope = 0.0;
-    s.outlier_run = 0;
-    s.cusum_pos = s.cusum_neg = 0.0;
-    s.open_type = -1;
-    s.open_event = -1;
-    s.last_good = u;
+    f.level[cu] = u;
+    f.slope[cu] = 0.0;
+    f.outlier_run[cu] = 0;
+    f.cusum_pos[cu] = f.cusum_neg[cu] = 0.0;
+    f.open_type[cu] = -1;
+    f.open_event[cu] = -1;
+    f.last_good[cu] = u;
     *predicted = u;
     return u;
   }
 
   // Accepted sample: update the predictor (PP eq. 3.1) and the robust scale (PP eq. 3.4).
-  s.open_type = -1;
-  s.open_event = -1;
-  s.level = p + cfg.predictor.alpha * e;
-  if (trend) s.slope += cfg.predictor.beta * e;
+  f.open_type[cu] = -1;
+  f.open_event[cu] = -1;
+  f.level[cu] = p + cfg.predictor.alpha * e;
+  if (trend) f.slope[cu] += cfg.predictor.beta * e;
   // Running mean during the first 1/lambda samples, then the EWMA (no division once warm).
-  const double lam = static_cast<double>(s.n_accepted) * lambda_scale_ >= 1.0
+  const double lam = static_cast<double>(f.n_accepted[cu]) * lambda_scale_ >= 1.0
                          ? lambda_scale_
-                         : 1.0 / static_cast<double>(s.n_accepted);
+                         : 1.0 / static_cast<double>(f.n_accepted[cu]);
   double e2 = e * e;
-  if (warm) e2 = std::min(e2, clip2_ * s.var) * inv_kappa_;
-  s.var += lam * (e2 - s.var);
-  s.inv_scale = 1.0 / std::sqrt(std::max(s.var, var_floor_[static_cast<size_t>(c)]));
-  ++s.n_accepted;
-  s.last_good = u;
+  if (warm) e2 = std::min(e2, clip2_ * f.var[cu]) * inv_kappa_;
+  f.var[cu] += lam * (e2 - f.var[cu]);
+  f.inv_scale[cu] = 1.0 / std::sqrt(std::max(f.var[cu], var_floor_[static_cast<size_t>(c)]));
+  ++f.n_accepted[cu];
+  f.last_good[cu] = u;
   if (run_restarted) {
-    s.snap_level = s.level;
-    s.snap_slope = s.slope;
-    s.snap_var = s.var;
+    f.snap_level[cu] = f.level[cu];
+    f.snap_slope[cu] = f.slope[cu];
+    f.snap_var[cu] = f.var[cu];
   }
 
   if (warm && cfg.step.enabled) {
     // Two-sided CUSUM on the normalized residual (PP eq. 5.1); the onset
     // estimate is the last sample where the statistic was zero.
     const double k = cfg.step.cusum_drift_sigma, h = cfg.step.cusum_threshold_sigma;
-    if (s.cusum_pos <= 0.0) { s.cusum_pos_start = index; s.cusum_pos_t_ns = t_ns; }
-    if (s.cusum_neg <= 0.0) { s.cusum_neg_start = index; s.cusum_neg_t_ns = t_ns; }
-    s.cusum_pos = std::max(0.0, s.cusum_pos + z - k);
-    s.cusum_neg = std::max(0.0, s.cusum_neg - z - k);
-    if (s.cusum_pos > h || s.cusum_neg > h) {
-      const bool pos = s.cusum_pos > h;
+    if (f.cusum_pos[cu] <= 0.0) { f.cusum_pos_start[cu] = index; f.cusum_pos_t_ns[cu] = t_ns; }
+    if (f.cusum_neg[cu] <= 0.0) { f.cusum_neg_start[cu] = index; f.cusum_neg_t_ns[cu] = t_ns; }
+    f.cusum_pos[cu] = std::max(0.0, f.cusum_pos[cu] + z - k);
+    f.cusum_neg[cu] = std::max(0.0, f.cusum_neg[cu] - z - k);
+    if (f.cusum_pos[cu] > h || f.cusum_neg[cu] > h) {
+      const bool pos = f.cusum_pos[cu] > h;
       FaultEvent ev;
-      ev.t_ns = pos ? s.cusum_pos_t_ns : s.cusum_neg_t_ns;
-      ev.sample_index = pos ? s.cusum_pos_start : s.cusum_neg_start;
+      ev.t_ns = pos ? f.cusum_pos_t_ns[cu] : f.cusum_neg_t_ns[cu];
+      ev.sample_index = pos ? f.cusum_pos_start[cu] : f.cusum_neg_start[cu];
       ev.duration_samples = index - ev.sample_index + 1;
       ev.channel = static_cast<uint8_t>(c);
       ev.type = FaultType::kStep;
       ev.action = FaultAction::kPredictorReset;
-      ev.statistic = pos ? s.cusum_pos : s.cusum_neg;
+      ev.statistic = pos ? f.cusum_pos[cu] : f.cusum_neg[cu];
       ev.threshold = h;
       LogEvent(ev);
       ++counts_.samples[static_cast<size_t>(FaultType::kStep)];
       // Accept the new level: shift estimate k + g / N (in scale units) since
       // the onset (PP eq. 5.2), so that the alarm does not repeat.
-      const double shift = (k + ev.statistic / static_cast<double>(ev.duration_samples)) / s.inv_scale;
-      s.level += pos ? shift : -shift;
-      s.cusum_pos = s.cusum_neg = 0.0;
+      const double shift = (k + ev.statistic / static_cast<double>(ev.duration_samples)) / f.inv_scale[cu];
+      f.level[cu] += pos ? shift : -shift;
+      f.cusum_pos[cu] = f.cusum_neg[cu] = 0.0;
     }
   }
   if (warm && cfg.gof.enabled) {
     // Windowed chi2 / omega2 test of the normalized residuals (PP §3.4).
-    if (s.gof_n == 0) { s.gof_start_index = index; s.gof_start_t_ns = t_ns; }
-    ++s.gof_counts[static_cast<size_t>(binning_.Bin(z))];
-    if (++s.gof_n == static_cast<uint32_t>(cfg.gof.window_samples)) {
-      const auto st = binning_.Evaluate(std::span<const uint32_t>(s.gof_counts.data(), kMaxGofBins));
+    if (f.gof_n[cu] == 0) { f.gof_start_index[cu] = index; f.gof_start_t_ns[cu] = t_ns; }
+    ++f.gof_counts[cu][static_cast<size_t>(binning_.Bin(z))];
+    if (++f.gof_n[cu] == static_cast<uint32_t>(cfg.gof.window_samples)) {
+      const auto st = binning_.Evaluate(std::span<const uint32_t>(f.gof_counts[cu].data(), kMaxGofBins));
       const double r_chi2 = st.chi2 / gof_chi2_thr_, r_omega2 = st.omega2 / gof_omega2_thr_;
       if (r_chi2 > 1.0 || r_omega2 > 1.0) {
         FaultEvent ev;
-        ev.t_ns = s.gof_start_t_ns;
-        ev.sample_index = s.gof_start_index;
-        ev.duration_samples = index - s.gof_start_index + 1;
+        ev.t_ns = f.gof_start_t_ns[cu];
+        ev.sample_index = f.gof_start_index[cu];
+        ev.duration_samples = index - f.gof_start_index[cu] + 1;
         ev.channel = static_cast<uint8_t>(c);
         ev.type = FaultType::kGoodnessOfFit;
         ev.action = FaultAction::kFlagged;
@@ -557,8 +607,8 @@ inline __attribute__((always_inline)) double PrimaryProcessor::FilterChannel(
         LogEvent(ev);
         counts_.samples[static_cast<size_t>(FaultType::kGoodnessOfFit)] += ev.duration_samples;
       }
-      s.gof_n = 0;
-      s.gof_counts.fill(0);
+      f.gof_n[cu] = 0;
+      f.gof_counts[cu].fill(0);
     }
   }
   return u;
@@ -566,36 +616,256 @@ inline __attribute__((always_inline)) double PrimaryProcessor::FilterChannel(
 
 // Recurrent smoothing (PP §4).
 double PrimaryProcessor::Smooth(int c, double x) {
-  auto& s = ch_[static_cast<size_t>(c)];
-  if (!s.smoother_init) {
-    s.s1 = x;
-    s.s2 = cfg_.smoothing.structure == SmootherStructure::kExponential ? x : 0.0;
-    s.smoother_init = true;
+  auto& f = f_;
+  const auto cu = static_cast<size_t>(c);
+  if (!f.smoother_init[cu]) {
+    f.s1[cu] = x;
+    f.s2[cu] = cfg_.smoothing.structure == SmootherStructure::kExponential ? x : 0.0;
+    f.smoother_init[cu] = true;
     return x;
   }
   const auto& sm = cfg_.smoothing;
   if (sm.structure == SmootherStructure::kExponential) {
-    s.s1 += smooth_k1_ * (x - s.s1);
-    if (sm.order == 1) return s.s1;
-    s.s2 += smooth_k1_ * (s.s1 - s.s2);  // Brown: level = 2 s1 - s2
-    return 2.0 * s.s1 - s.s2;
+    f.s1[cu] += smooth_k1_ * (x - f.s1[cu]);
+    if (sm.order == 1) return f.s1[cu];
+    f.s2[cu] += smooth_k1_ * (f.s1[cu] - f.s2[cu]);  // Brown: level = 2 s1 - s2
+    return 2.0 * f.s1[cu] - f.s2[cu];
   }
   if (sm.order == 1) {
-    s.s1 += smooth_k1_ * (x - s.s1);
-    return s.s1;
+    f.s1[cu] += smooth_k1_ * (x - f.s1[cu]);
+    return f.s1[cu];
   }
-  const double pred = s.s1 + s.s2;  // local linear trend: s1 level, s2 slope
+  const double pred = f.s1[cu] + f.s2[cu];  // local linear trend: s1 level, s2 slope
   const double e = x - pred;
-  s.s1 = pred + smooth_k1_ * e;
-  s.s2 += smooth_k2_ * e;
-  return s.s1;
+  f.s1[cu] = pred + smooth_k1_ * e;
+  f.s2[cu] += smooth_k2_ * e;
+  return f.s1[cu];
+}
+
+void PrimaryProcessor::UpdateFastReady() {
+  const bool robust = cfg_.robust_filter_enabled;
+  bool ready = true;
+  for (size_t c = 0; c < kNumChannels; ++c) ready = ready && f_.init[c] && (!robust || f_.n_accepted[c] >= fast_min_accepted_);
+  fast_ready_ = ready;
+}
+
+// Fast path with the robust filter off (PP §9): finite values pass unchanged;
+// false (nothing changed) when a value is not finite.
+__attribute__((always_inline)) inline bool PrimaryProcessor::FilterOffFast(const double* u_in) {
+  using Array6d = Eigen::Array<double, kNumChannels, 1>;
+  using CMap6 = Eigen::Map<const Array6d, Eigen::Aligned16>;
+  using Map6 = Eigen::Map<Array6d, Eigen::Aligned16>;
+  using Map6U = Eigen::Map<Array6d>;
+  const CMap6 u(u_in);
+  if (!std::isfinite(u.sum())) return false;
+  Map6 last_good(f_.last_good.data());
+  Map6U(diag_.predicted.data()) = last_good;
+  Map6U(diag_.z.data()) = (u - last_good) * CMap6(f_.inv_scale.data());
+  Map6U(diag_.cleaned.data()) = u;
+  last_good = u;
+  if (!fast_clean_) {
+    diag_.fault.fill(-1);
+    f_.outlier_run.fill(0);
+    f_.open_type.fill(-1);
+    f_.open_event.fill(-1);
+    fast_clean_ = true;
+  }
+  return true;
+}
+
+// Fast path of the robust filter (PP §9): the common sample on which every
+// channel is accepted and no detector or periodic task is due. All candidate
+// updates are computed first, the six channels together as Eigen arrays
+// (three SSE2 packets each); they are committed only when no channel trips,
+// otherwise nothing is changed and Push() runs FilterChannel() per channel.
+// The arithmetic is that of the accepted-sample branch of FilterChannel()
+// (same operations in the same order; Eigen's min/max/sqrt/division packets
+// are the IEEE operations of std::min/max/sqrt and /), so both paths give
+// bit-identical results.
+__attribute__((always_inline)) inline bool PrimaryProcessor::FilterFast(const double* y_in, const double* u_in, TimeNs t_ns, int64_t index) {
+  using Array6d = Eigen::Array<double, kNumChannels, 1>;
+  using Map6 = Eigen::Map<Array6d, Eigen::Aligned16>;
+  using CMap6 = Eigen::Map<const Array6d, Eigen::Aligned16>;
+  using Map6U = Eigen::Map<Array6d>;  // the diagnostic arrays need not be 16-byte aligned
+  auto& f = f_;
+  const auto& pc = cfg_.predictor;
+  const CMap6 y(y_in), u(u_in);
+  Map6 level(f.level.data()), slope(f.slope.data()), var(f.var.data()), inv_scale(f.inv_scale.data());
+  Map6 cusum_pos(f.cusum_pos.data()), cusum_neg(f.cusum_neg.data());
+
+  const Array6d p = level + slope;  // PP eq. (3.1)
+  const Array6d e = u - p;
+  const Array6d z = e * inv_scale;  // PP eq. (3.3)
+  const Array6d z2 = z * z;
+  // Non-finite values (and absurd magnitudes whose sum overflows) go to the slow path.
+  if (!std::isfinite(u.sum() + z2.sum())) return false;
+  const Array6d cp = Array6d::Zero().max(cusum_pos + z - cfg_.step.cusum_drift_sigma);  // PP eq. (5.1)
+  const Array6d cn = Array6d::Zero().max(cusum_neg - z - cfg_.step.cusum_drift_sigma);
+  // One test for spike, CUSUM and saturation: each "excess" is > 0 exactly
+  // when its detector fires (a - b > 0 <=> a > b for finite doubles;
+  // |u| >= limit <=> |u| > the largest double below the limit).
+  const Array6d sat = u.abs() - CMap6(sat_below_.data());
+  const Array6d excess = (z2 - spike_z2_fast_).max(cp - cusum_h_fast_).max(cn - cusum_h_fast_).max(sat);
+  if (excess.maxCoeff() > 0.0 || gof_countdown_ == 0) return false;
+  // Stuck: a channel continues its constant run when |y - y_ref| <= tol.
+  const Array6d d_stuck = (y - CMap6(f.stuck_ref.data())).abs() - CMap6(stuck_tol_.data());
+  const bool all_restart = d_stuck.minCoeff() > 0.0;
+  if (!all_restart) {
+    if (stuck_restart_lazy_) MaterializeStuckRestart();
+    for (size_t c = 0; c < kNumChannels; ++c)
+      if (!(d_stuck[static_cast<Eigen::Index>(c)] > 0.0) && f.stuck_run[c] + 1 >= stuck_min_run_) return false;
+  }
+
+  // Accepted on every channel: predictor, robust scale (PP eq. 3.1, 3.2).
+  const Array6d e2 = (e * e).min(clip2_ * var) * inv_kappa_;
+  level = p + pc.alpha * e;
+  if (pc.model == PredictorModel::kLocalTrend) slope += pc.beta * e;
+  var += lambda_scale_ * (e2 - var);
+  inv_scale = var.max(CMap6(var_floor_.data())).sqrt().inverse();
+  Map6(f.last_good.data()) = u;
+  Map6U(diag_.predicted.data()) = p;
+  Map6U(diag_.cleaned.data()) = u;
+  Map6U(diag_.z.data()) = e * inv_scale;
+  if (!fast_clean_) {  // still as the last fast-path sample left them otherwise
+    diag_.fault.fill(-1);
+    f.outlier_run.fill(0);
+    f.open_type.fill(-1);
+    f.open_event.fill(-1);
+    fast_clean_ = true;
+  }
+  // f.n_accepted is not counted here: it is compared only with thresholds
+  // <= fast_min_accepted_, which every channel has passed.
+  if (all_restart) {
+    Map6(f.stuck_ref.data()) = y;
+    // The constant run restarts on every channel: the run start and the
+    // predictor snapshot (PP §5) are this sample and the state just
+    // committed; they are written only when needed (MaterializeStuckRestart).
+    stuck_restart_lazy_ = true;
+    stuck_restart_index_ = index;
+    stuck_restart_t_ns_ = t_ns;
+  } else {
+    for (size_t c = 0; c < kNumChannels; ++c) {
+      if (d_stuck[static_cast<Eigen::Index>(c)] > 0.0) {
+        f.stuck_ref[c] = y[static_cast<Eigen::Index>(c)];
+        f.stuck_run[c] = 1;
+        f.stuck_start_index[c] = index;
+        f.stuck_start_t_ns[c] = t_ns;
+        f.snap_level[c] = f.level[c];
+        f.snap_slope[c] = f.slope[c];
+        f.snap_var[c] = f.var[c];
+      } else {
+        ++f.stuck_run[c];
+      }
+    }
+  }
+  if (cfg_.step.enabled) {
+    for (size_t c = 0; c < kNumChannels; ++c) {  // onset estimates: last sample with g = 0 (branch-free selects)
+      const bool pos0 = f.cusum_pos[c] <= 0.0, neg0 = f.cusum_neg[c] <= 0.0;
+      f.cusum_pos_start[c] = pos0 ? index : f.cusum_pos_start[c];
+      f.cusum_pos_t_ns[c] = pos0 ? t_ns : f.cusum_pos_t_ns[c];
+      f.cusum_neg_start[c] = neg0 ? index : f.cusum_neg_start[c];
+      f.cusum_neg_t_ns[c] = neg0 ? t_ns : f.cusum_neg_t_ns[c];
+    }
+    cusum_pos = cp;
+    cusum_neg = cn;
+  }
+  if (cfg_.gof.enabled) {
+    // Cell of the 1/512-sigma grid (NormalBinning::Cell, branch-free clamp), then its bin (PP §3.4).
+    const Array6d cell = ((z + NormalBinning::kHalfRange) * NormalBinning::kCellsPerSigma)
+                             .max(0.0)
+                             .min(static_cast<double>(NormalBinning::kCells - 1));
+    if (gof_window_start_) {  // a window starts on some channel
+      for (size_t c = 0; c < kNumChannels; ++c) {
+        if (f.gof_n[c] == 0) {
+          f.gof_start_index[c] = index;
+          f.gof_start_t_ns[c] = t_ns;
+        }
+      }
+      gof_window_start_ = false;
+    }
+    for (size_t c = 0; c < kNumChannels; ++c) {
+      ++f.gof_counts[c][static_cast<size_t>(binning_.BinOfCell(static_cast<int>(cell[static_cast<Eigen::Index>(c)])))];
+      ++f.gof_n[c];
+    }
+    --gof_countdown_;
+  }
+  return true;
+}
+
+// Writes the run start and predictor snapshot that the fast path left
+// implicit (all runs restarted at stuck_restart_index_; the predictor has not
+// changed since). Called before anything reads or updates them.
+void PrimaryProcessor::MaterializeStuckRestart() {
+  auto& f = f_;
+  f.stuck_run.fill(1);
+  f.stuck_start_index.fill(stuck_restart_index_);
+  f.stuck_start_t_ns.fill(stuck_restart_t_ns_);
+  f.snap_level = f.level;
+  f.snap_slope = f.slope;
+  f.snap_var = f.var;
+  stuck_restart_lazy_ = false;
+}
+
+// GoF bookkeeping of the fast path after a slow-path sample: samples until the
+// first channel's window is complete, and whether a window starts next.
+void PrimaryProcessor::UpdateGofSchedule() {
+  if (!cfg_.gof.enabled) {
+    gof_countdown_ = std::numeric_limits<int64_t>::max();
+    gof_window_start_ = false;
+    return;
+  }
+  int64_t due = std::numeric_limits<int64_t>::max();
+  bool start = false;
+  for (size_t c = 0; c < kNumChannels; ++c) {
+    due = std::min<int64_t>(due, static_cast<int64_t>(cfg_.gof.window_samples) - 1 - f_.gof_n[c]);
+    start = start || f_.gof_n[c] == 0;
+  }
+  gof_countdown_ = due;
+  gof_window_start_ = start;
+}
+
+// Recurrent smoothing of all channels (PP §4), the structure switch hoisted
+// out of the channel loop.
+void PrimaryProcessor::SmoothAll(const double* x, double* out) {
+  if (!smoother_ready_) {
+    bool ready = true;
+    for (int c = 0; c < kNumChannels; ++c) {
+      out[c] = Smooth(c, x[c]);
+      ready = ready && f_.smoother_init[static_cast<size_t>(c)];
+    }
+    smoother_ready_ = ready;
+    return;
+  }
+  auto& f = f_;
+  const auto& sm = cfg_.smoothing;
+  const double k1 = smooth_k1_, k2 = smooth_k2_;
+  if (sm.order == 1) {  // exponential and local-level Kalman share the recursion
+    for (size_t c = 0; c < kNumChannels; ++c) {
+      f.s1[c] += k1 * (x[c] - f.s1[c]);
+      out[c] = f.s1[c];
+    }
+  } else if (sm.structure == SmootherStructure::kExponential) {
+    for (size_t c = 0; c < kNumChannels; ++c) {
+      f.s1[c] += k1 * (x[c] - f.s1[c]);
+      f.s2[c] += k1 * (f.s1[c] - f.s2[c]);  // Brown: level = 2 s1 - s2
+      out[c] = 2.0 * f.s1[c] - f.s2[c];
+    }
+  } else {
+    for (size_t c = 0; c < kNumChannels; ++c) {
+      const double pred = f.s1[c] + f.s2[c];  // local linear trend: s1 level, s2 slope
+      const double e = x[c] - pred;
+      f.s1[c] = pred + k1 * e;
+      f.s2[c] += k2 * e;
+      out[c] = f.s1[c];
+    }
+  }
 }
 
 // ---------------------------------------------------------------------------
 // Per-sample processing
 
-bool PrimaryProcessor::Push(const io::ImuRecord& r, const io::ImuTemperature* temperature, uint16_t status,
-                            NavIncrement* out) {
+SINSID_PP_HOT_CLONES bool PrimaryProcessor::Push(const io::ImuRecord& r, const io::ImuTemperature* temperature,
+                                                 uint16_t status, NavIncrement* out) {
   const int64_t index = sample_index_++;
   diag_.t_ns = r.t_ns;
   diag_.sample_index = index;
@@ -604,7 +874,7 @@ bool PrimaryProcessor::Push(const io::ImuRecord& r, const io::ImuTemperature* te
   bool gap = false;
   if (has_prev_) {
     dt_ns = r.t_ns - t_prev_ns_;
-    if (dt_ns <= 0) {
+    if (dt_ns <= 0) [[unlikely]] {
       FaultEvent ev;
       ev.t_ns = r.t_ns;
       ev.sample_index = index;
@@ -615,9 +885,10 @@ bool PrimaryProcessor::Push(const io::ImuRecord& r, const io::ImuTemperature* te
       LogEvent(ev);
       ++counts_.samples[static_cast<size_t>(FaultType::kTimeOrder)];
       diag_.fault.fill(static_cast<int8_t>(FaultType::kTimeOrder));
+      fast_clean_ = false;
       return false;
     }
-    if (cfg_.robust_filter_enabled && cfg_.dropout.enabled && dt_ns > gap_threshold_ns_) {
+    if (cfg_.robust_filter_enabled && cfg_.dropout.enabled && dt_ns > gap_threshold_ns_) [[unlikely]] {
       gap = true;
       FaultEvent ev;
       ev.t_ns = t_prev_ns_ + nominal_dt_ns_;  // first missing sample
@@ -633,12 +904,28 @@ bool PrimaryProcessor::Push(const io::ImuRecord& r, const io::ImuTemperature* te
     }
   }
   if (temperature != nullptr && cfg_.calibration.enabled) {
-    UpdateCompensation(0, temperature->gyro_degC, false);
-    UpdateCompensation(1, temperature->accel_degC, false);
+    // PP §2: re-evaluated only when a temperature moved by more than the threshold.
+    // Pre-check of the six axes at once: |T - T_eval| - thr > 0 <=> |T - T_eval| > thr.
+    // A NaN temperature never passes (nor does it in UpdateCompensation()).
+    // The packets are built from scalars (no store-to-load forwarding stall).
+    const float* Tg = temperature->gyro_degC;
+    const float* Ta = temperature->accel_degC;
+    const double thr = cfg_.calibration.temperature_update_threshold_degC;
+    const Lanes T01(Tg[0], Tg[1]), T23(Tg[2], Ta[0]), T45(Ta[1], Ta[2]);
+    const Lanes dT = ((T01 - Eigen::Map<const Lanes, Eigen::Aligned16>(T_eval_degC_.data())).abs() - thr)
+                         .max((T23 - Eigen::Map<const Lanes, Eigen::Aligned16>(T_eval_degC_.data() + 2)).abs() - thr)
+                         .max((T45 - Eigen::Map<const Lanes, Eigen::Aligned16>(T_eval_degC_.data() + 4)).abs() - thr);
+    if (dT[0] > 0.0 || dT[1] > 0.0 || !comp_[0].valid || !comp_[1].valid) {
+      UpdateCompensation(0, temperature->gyro_degC, false);
+      UpdateCompensation(1, temperature->accel_degC, false);
+    }
   }
 
   const double dt_s = NsToS(dt_ns);
-  const double inv_dt = 1.0 / dt_s;
+  if (dt_ns != inv_dt_ns_) {  // 1/dt cached: the time step is nearly always the same
+    inv_dt_ns_ = dt_ns;
+    inv_dt_ = 1.0 / dt_s;
+  }
   const bool gyro_inc = stream_.gyro_signal == io::GyroSignal::kAngleIncrement_rad;
   const bool accel_inc = stream_.accel_signal == io::AccelSignal::kVelocityIncrement_mps;
   const bool gyro_invalid = (status & io::kImuStatusGyroInvalid) != 0;
@@ -646,67 +933,116 @@ bool PrimaryProcessor::Push(const io::ImuRecord& r, const io::ImuTemperature* te
   const bool smooth = cfg_.smoothing.enabled;
   const bool smooth_nav = smooth && cfg_.smoothing.apply_to_navigation;
 
-  std::array<double, kNumChannels> nav_in;
-  bool any_fault = false;
-  uint8_t mask = 0;
-  for (int c = 0; c < kNumChannels; ++c) {
-    const bool g = c < 3;
-    const double y = g ? r.gyro[c] : r.accel[c - 3];
-    const double u = (g ? gyro_inc : accel_inc) ? y * inv_dt : y;
-    const auto cu = static_cast<size_t>(c);
-    diag_.raw[cu] = u;
-    const double clean = FilterChannel(c, y, u, g ? gyro_invalid : accel_invalid, gap, r.t_ns, index,
-                                       &diag_.predicted[cu], &diag_.fault[cu]);
-    diag_.cleaned[cu] = clean;
-    diag_.z[cu] = std::isfinite(u) ? (u - diag_.predicted[cu]) * ch_[cu].inv_scale : 0.0;
-    const double sm = smooth ? Smooth(c, clean) : clean;
-    diag_.smoothed[cu] = sm;
-    nav_in[cu] = smooth_nav ? sm : clean;
-    if (diag_.fault[cu] >= 0) {
-      any_fault = true;
-      mask = static_cast<uint8_t>(mask | (1u << c));
+  // Recorded values y and their rate equivalents u (y * 1.0 == y exactly), as
+  // three packets (gyro x, y | gyro z, accel x | accel y, z).
+  if (dt_ns != u_scale_dt_ns_) {
+    u_scale_dt_ns_ = dt_ns;
+    const double gs = gyro_inc ? inv_dt_ : 1.0, as = accel_inc ? inv_dt_ : 1.0;
+    u_scale_ = {gs, gs, gs, as, as, as};
+  }
+  alignas(16) double y[kNumChannels], u[kNumChannels];
+  {
+    using CMapL = Eigen::Map<const Lanes>;
+    using MapL = Eigen::Map<Lanes, Eigen::Aligned16>;
+    MapL y01(y), y23(y + 2), y45(y + 4);
+    y01 = CMapL(r.gyro);
+    y23 = Lanes(r.gyro[2], r.accel[0]);
+    y45 = CMapL(r.accel + 1);
+    for (int k = 0; k < kNumChannels; k += 2) {
+      MapL uk(u + k);
+      uk = MapL(y + k) * Eigen::Map<const Lanes, Eigen::Aligned16>(u_scale_.data() + k);
+      Eigen::Map<Lanes>(diag_.raw.data() + k) = uk;
     }
   }
 
-  // Calibration and mounting (PP eq. 2.2).
-  const auto& cg = comp_[0];
-  const auto& ca = comp_[1];
-  const Vec3 omega_b = cg.A * (Vec3(nav_in[0], nav_in[1], nav_in[2]) - cg.b);
-  const Vec3 f_b = ca.A * (Vec3(nav_in[3], nav_in[4], nav_in[5]) - ca.b);
+  bool any_fault = false;
+  uint8_t mask = 0;
+  const bool fast = fast_ready_ && (cfg_.robust_filter_enabled
+                                        ? !gap && !gyro_invalid && !accel_invalid && FilterFast(y, u, r.t_ns, index)
+                                        : FilterOffFast(u));
+  if (!fast) {
+    if (stuck_restart_lazy_) MaterializeStuckRestart();
+    fast_clean_ = false;
+    for (int c = 0; c < kNumChannels; ++c) {
+      const bool g = c < 3;
+      const auto cu = static_cast<size_t>(c);
+      const double clean = FilterChannel(c, y[cu], u[cu], g ? gyro_invalid : accel_invalid, gap, r.t_ns, index,
+                                         &diag_.predicted[cu], &diag_.fault[cu]);
+      diag_.cleaned[cu] = clean;
+      diag_.z[cu] = std::isfinite(u[cu]) ? (u[cu] - diag_.predicted[cu]) * f_.inv_scale[cu] : 0.0;
+      if (diag_.fault[cu] >= 0) {
+        any_fault = true;
+        mask = static_cast<uint8_t>(mask | (1u << c));
+      }
+    }
+    if (!fast_ready_) UpdateFastReady();
+    UpdateGofSchedule();
+  }
+  if (smooth) {
+    SmoothAll(diag_.cleaned.data(), diag_.smoothed.data());
+  } else {
+    diag_.smoothed = diag_.cleaned;
+  }
+  const auto& nav_in = smooth_nav ? diag_.smoothed : diag_.cleaned;
+
+  // Calibration and mounting (PP eq. 2.2), gyro and accel in the two lanes:
+  // rate_i = A_i0 d_0 + A_i1 d_1 + A_i2 d_2, d = u - b, summed in the order of
+  // Eigen's fixed-size 3x3 product (rows 0, 1 left to right, row 2 right
+  // first), so results are bit-identical to the expression A * (u - b).
+  std::array<Lanes, 3> d, rate;
+  for (size_t j = 0; j < 3; ++j) d[j] = Lanes(nav_in[j], nav_in[j + 3]) - b_lanes_[j];
+  for (size_t i = 0; i < 2; ++i) rate[i] = (A_lanes_[i][0] * d[0] + A_lanes_[i][1] * d[1]) + A_lanes_[i][2] * d[2];
+  rate[2] = A_lanes_[2][0] * d[0] + (A_lanes_[2][1] * d[1] + A_lanes_[2][2] * d[2]);
 
   if (!has_prev_) {
     // First record: its increment covers an unknown interval; it only initializes.
     has_prev_ = true;
     t_prev_ns_ = r.t_ns;
     interval_start_ns_ = r.t_ns;
-    omega_prev_b_ = omega_b;
-    f_prev_b_ = f_b;
+    rate_prev_ = rate;
     return false;
   }
 
-  // Raw-rate increments (PP §6.1).
+  // Raw-rate increments (PP §6.1): (dalpha, dv) per axis.
   const bool trap = cfg_.decimation.rate_integration == RateIntegration::kTrapezoid;
-  const Vec3 dth = (gyro_inc || !trap) ? Vec3(omega_b * dt_s) : Vec3(0.5 * dt_s * (omega_prev_b_ + omega_b));
-  const Vec3 dv = (accel_inc || !trap) ? Vec3(f_b * dt_s) : Vec3(0.5 * dt_s * (f_prev_b_ + f_b));
-  omega_prev_b_ = omega_b;
-  f_prev_b_ = f_b;
+  const bool gyro_trap = trap && !gyro_inc, accel_trap = trap && !accel_inc;
+  const double half_dt_s = 0.5 * dt_s;
+  std::array<Lanes, 3> dq;
+  for (size_t i = 0; i < 3; ++i) {
+    if (gyro_trap && accel_trap) {
+      dq[i] = half_dt_s * (rate_prev_[i] + rate[i]);
+    } else if (!gyro_trap && !accel_trap) {
+      dq[i] = rate[i] * dt_s;
+    } else {
+      const Lanes tr = half_dt_s * (rate_prev_[i] + rate[i]), rect = rate[i] * dt_s;
+      dq[i] = Lanes(gyro_trap ? tr[0] : rect[0], accel_trap ? tr[1] : rect[1]);
+    }
+  }
+  rate_prev_ = rate;
   t_prev_ns_ = r.t_ns;
 
-  // Coning and sculling at the raw rate (PP eq. 6.3).
+  // Coning and sculling at the raw rate (PP eq. 6.3). With P = (alpha_c, v_c),
+  // Q = (dalpha, dv) and Qs = (dv, dalpha) per axis, lane 0 of P x Q is
+  // alpha_c x dalpha and the lanes of P x Qs are alpha_c x dv and v_c x dalpha.
   const auto method = cfg_.decimation.coning_sculling;
   if (method != ConingSculling::kNone) {
-    Vec3 a_c = alpha_, v_c = v_;
-    if (method == ConingSculling::kMultiSamplePrevious) {
-      a_c += dalpha_prev_ * (1.0 / 6.0);
-      v_c += dv_prev_ * (1.0 / 6.0);
+    std::array<Lanes, 3> P, Qs;
+    for (size_t i = 0; i < 3; ++i) {
+      P[i] = method == ConingSculling::kMultiSamplePrevious ? Lanes(sum_[i] + d_prev_[i] * (1.0 / 6.0)) : sum_[i];
+      Qs[i] = dq[i].reverse();
     }
-    beta_ += 0.5 * a_c.cross(dth);
-    scul_ += 0.5 * (a_c.cross(dv) + v_c.cross(dth));
+    for (size_t i = 0; i < 3; ++i) {
+      const size_t j = (i + 1) % 3, k = (i + 2) % 3;  // (a x b)_i = a_j b_k - a_k b_j
+      const Lanes c = P[j] * dq[k] - P[k] * dq[j];
+      const Lanes cs = P[j] * Qs[k] - P[k] * Qs[j];
+      beta_[Eigen::Index(i)] += 0.5 * c[0];
+      scul_[Eigen::Index(i)] += 0.5 * (cs[0] + cs[1]);
+    }
   }
-  alpha_ += dth;
-  v_ += dv;
-  dalpha_prev_ = dth;
-  dv_prev_ = dv;
+  for (size_t i = 0; i < 3; ++i) {
+    sum_[i] += dq[i];
+    d_prev_[i] = dq[i];
+  }
   ++n_in_interval_;
   if (any_fault) ++faulty_in_interval_;
   mask_in_interval_ = static_cast<uint8_t>(mask_in_interval_ | mask);
@@ -728,23 +1064,23 @@ bool PrimaryProcessor::Flush(NavIncrement* out) {
 void PrimaryProcessor::EmitInterval(TimeNs t_ns, NavIncrement* out) {
   // PP eq. (6.4): phi = alpha + beta, dv_sf = v + dv_rot + dv_scul.
   const bool cs = cfg_.decimation.coning_sculling != ConingSculling::kNone;
+  const Vec3 alpha(sum_[0][0], sum_[1][0], sum_[2][0]), v(sum_[0][1], sum_[1][1], sum_[2][1]);  // PP §6
   out->increment.t_ns = t_ns;
   out->increment.dt_s = NsToS(t_ns - interval_start_ns_);
-  out->sum_dtheta_b_rad = alpha_;
-  out->sum_dv_b_mps = v_;
+  out->sum_dtheta_b_rad = alpha;
+  out->sum_dv_b_mps = v;
   out->coning_b_rad = cs ? beta_ : Vec3::Zero();
   // Rotation compensation to third order: exact for a constant rate and specific force.
   out->rotation_b_mps =
-      cs ? Vec3(0.5 * alpha_.cross(v_) + (1.0 / 6.0) * alpha_.cross(alpha_.cross(v_))) : Vec3::Zero();
+      cs ? Vec3(0.5 * alpha.cross(v) + (1.0 / 6.0) * alpha.cross(alpha.cross(v))) : Vec3::Zero();
   out->sculling_b_mps = cs ? scul_ : Vec3::Zero();
-  out->increment.dtheta_b_rad = alpha_ + out->coning_b_rad;
-  out->increment.dv_b_mps = v_ + out->rotation_b_mps + out->sculling_b_mps;
+  out->increment.dtheta_b_rad = alpha + out->coning_b_rad;
+  out->increment.dv_b_mps = v + out->rotation_b_mps + out->sculling_b_mps;
   out->raw_samples = n_in_interval_;
   out->faulty_samples = faulty_in_interval_;
   out->fault_channel_mask = mask_in_interval_;
   out->contains_gap = gap_in_interval_;
-  alpha_.setZero();
-  v_.setZero();
+  for (size_t i = 0; i < 3; ++i) sum_[i].setZero();
   beta_.setZero();
   scul_.setZero();
   n_in_interval_ = 0;

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -60,6 +61,31 @@ TEST(Statistics, CramerVonMisesExactStatisticRejectsAtNominalRate) {
   }
   EXPECT_NEAR(reject_null / double(trials), 0.05, 0.012);
   EXPECT_GT(reject_shift / double(trials), 0.8);
+}
+
+TEST(Statistics, NormalBinningCellIsClampedAndMonotone) {
+  // z just below 6 makes z + 6 round to 12 (cell 6144, one past the table):
+  // the branch-free cell index clamps it to the last cell.
+  const double below6 = std::nextafter(6.0, 0.0);
+  EXPECT_EQ((below6 + NormalBinning::kHalfRange) * NormalBinning::kCellsPerSigma, 6144.0);
+  EXPECT_EQ(NormalBinning::Cell(below6), NormalBinning::kCells - 1);
+  EXPECT_EQ(NormalBinning::Cell(-6.0), 0);
+  EXPECT_EQ(NormalBinning::Cell(-1e300), 0);
+  EXPECT_EQ(NormalBinning::Cell(std::numeric_limits<double>::infinity()), NormalBinning::kCells - 1);
+  EXPECT_EQ(NormalBinning::Cell(std::nan("")), 0);
+  const NormalBinning b(32);
+  EXPECT_EQ(b.Bin(below6), 31);
+  // Cells and bins are non-decreasing in z, and a cell is [lo, lo + 1/512).
+  int last_cell = 0, last_bin = 0;
+  for (double z = -6.5; z < 6.5; z += 1.0 / 1024.0) {
+    const int c = NormalBinning::Cell(z);
+    EXPECT_GE(c, last_cell);
+    EXPECT_GE(b.Bin(z), last_bin);
+    last_cell = c;
+    last_bin = b.Bin(z);
+  }
+  EXPECT_EQ(NormalBinning::Cell(-6.0 + 3.0 / 512.0), 3);
+  EXPECT_EQ(NormalBinning::Cell(-6.0 + 3.0 / 512.0 - 1e-9), 2);
 }
 
 TEST(Statistics, NormalBinningIsEquiprobableAndCalibrated) {

@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "sinsid/core/bulk_allocator.hpp"
+#include "sinsid/core/sample_array.hpp"
 #include "sinsid/core/conventions.hpp"
 #include "sinsid/core/time.hpp"
 
@@ -57,9 +57,9 @@ enum ImuStatusBits : uint16_t {
 struct ImuSeries {
   GyroSignal gyro_signal = GyroSignal::kAngularRate_radps;
   AccelSignal accel_signal = AccelSignal::kSpecificForce_mps2;
-  SampleVector<ImuRecord> records;
-  SampleVector<ImuTemperature> temperature;  ///< empty, or records.size()
-  SampleVector<uint16_t> status;             ///< empty, or records.size(); ImuStatusBits
+  SampleArray<ImuRecord> records;
+  SampleArray<ImuTemperature> temperature;  ///< empty, or records.size()
+  SampleArray<uint16_t> status;             ///< empty, or records.size(); ImuStatusBits
 };
 
 /// GNSS solution quality (RTKLIB Q numbering where it applies).

@@ -241,30 +241,34 @@ struct RawSampleDiagnostic {
 };
 
 namespace internal {
-/// Per-channel state of the robust filter and the smoother (fixed size).
-struct ChannelState {
-  double level = 0.0, slope = 0.0;  // predictor
-  double var = 0.0, inv_scale = 0.0;  // robust residual variance and 1/scale
-  double cusum_pos = 0.0, cusum_neg = 0.0;
-  int64_t cusum_pos_start = 0, cusum_neg_start = 0;  // onset estimates (last zero)
-  TimeNs cusum_pos_t_ns = 0, cusum_neg_t_ns = 0;
-  double snap_level = 0.0, snap_slope = 0.0, snap_var = 0.0;  // predictor at the start of a constant run
-  double stuck_ref = 0.0;
-  TimeNs stuck_start_t_ns = 0;
-  int64_t stuck_start_index = 0;
-  int64_t stuck_run = 0;
-  int64_t n_accepted = 0;
-  int outlier_run = 0;
-  double last_good = 0.0;
-  double s1 = 0.0, s2 = 0.0;  // smoother states
-  bool smoother_init = false;
-  bool init = false;
-  int64_t open_event = -1;   // index into the log of the open episode, -1 none / not stored
-  int8_t open_type = -1;     // FaultType of the open episode
-  uint32_t gof_n = 0;
-  int64_t gof_start_index = 0;
-  TimeNs gof_start_t_ns = 0;
-  std::array<uint32_t, kMaxGofBins> gof_counts{};
+/// State of the robust filter and the smoother of the six channels as a
+/// struct of arrays (PP §9): the fast path of Push() updates all channels
+/// together (Eigen::Array<double, 6, 1> maps on the 16-byte aligned arrays).
+/// Fields a fault sets (open_*, outlier_run) and the stuck-run start/snapshot
+/// after an all-channel restart are brought up to date lazily (PP §9).
+struct FilterBank {
+  template <class T>
+  using A6 = std::array<T, kNumChannels>;
+  alignas(16) A6<double> level{}, slope{};       // predictor (PP eq. 3.1)
+  alignas(16) A6<double> var{}, inv_scale{};     // robust residual variance and 1/scale (PP eq. 3.2)
+  alignas(16) A6<double> cusum_pos{}, cusum_neg{};
+  alignas(16) A6<int64_t> cusum_pos_start{}, cusum_neg_start{};  // onset estimates (last zero)
+  alignas(16) A6<TimeNs> cusum_pos_t_ns{}, cusum_neg_t_ns{};
+  alignas(16) A6<double> snap_level{}, snap_slope{}, snap_var{};  // predictor at the start of a constant run
+  alignas(16) A6<double> stuck_ref{};
+  alignas(16) A6<TimeNs> stuck_start_t_ns{};
+  alignas(16) A6<int64_t> stuck_start_index{}, stuck_run{};
+  alignas(16) A6<int64_t> n_accepted{};  // counted until the fast path takes over (only compared with thresholds below that)
+  alignas(16) A6<double> last_good{};
+  alignas(16) A6<double> s1{}, s2{};  // smoother states
+  alignas(16) A6<int64_t> open_event{};  // index into the log of the open episode, -1 none / not stored
+  alignas(16) A6<int64_t> gof_start_index{};
+  alignas(16) A6<TimeNs> gof_start_t_ns{};
+  alignas(16) A6<int32_t> outlier_run{};
+  alignas(16) A6<uint32_t> gof_n{};
+  A6<int8_t> open_type{};  // FaultType of the open episode, -1 none
+  A6<bool> smoother_init{}, init{};
+  A6<std::array<uint32_t, kMaxGofBins>> gof_counts{};
 };
 /// Calibration + mounting of one triad, evaluated at the cached temperatures.
 struct TriadCompensation {
@@ -315,9 +319,16 @@ class PrimaryProcessor {
   PrimaryProcessor() = default;
   void Init();
   void UpdateCompensation(int triad, const float* T_degC, bool force);
+  void UpdateCompensationLanes();
   double FilterChannel(int c, double y, double u, bool invalid, bool gap, TimeNs t_ns,
                        int64_t index, double* predicted, int8_t* fault);
+  bool FilterFast(const double* y, const double* u, TimeNs t_ns, int64_t index);
+  bool FilterOffFast(const double* u);
+  void UpdateFastReady();
+  void UpdateGofSchedule();
+  void MaterializeStuckRestart();
   double Smooth(int c, double x);
+  void SmoothAll(const double* x, double* out);
   void OpenEpisode(int c, FaultType type, FaultAction action, TimeNs t_ns, int64_t index,
                    int64_t duration, double statistic, double threshold);
   int64_t LogEvent(const FaultEvent& e);
@@ -339,22 +350,48 @@ class PrimaryProcessor {
   double inv_kappa_ = 1.0;         // Gaussian consistency of the clipped variance
   double gof_chi2_thr_ = 0.0, gof_omega2_thr_ = 0.0;
   double smooth_k1_ = 0.0, smooth_k2_ = 0.0;  // steady-state gains
-  std::array<double, kNumChannels> stuck_tol_{};   // in recorded units
-  std::array<double, kNumChannels> sat_limit_{};   // rate units; inf when off
-  std::array<double, kNumChannels> var_floor_{};
+  alignas(16) std::array<double, kNumChannels> stuck_tol_{};   // in recorded units
+  alignas(16) std::array<double, kNumChannels> sat_limit_{};   // rate units; inf when off
+  alignas(16) std::array<double, kNumChannels> sat_below_{};   // largest double below sat_limit_
+  alignas(16) std::array<double, kNumChannels> var_floor_{};
   NormalBinning binning_;
+  // Fast path (PP §9): thresholds with disabled detectors mapped to never-firing values.
+  int64_t fast_min_accepted_ = 0;  // warm and past the running-mean start of the noise scale
+  int64_t stuck_min_run_ = 0;      // stuck.min_samples, or INT64_MAX when off
+  double spike_z2_fast_ = 0.0;     // spike_z2_, or inf when off
+  double cusum_h_fast_ = 0.0;      // step.cusum_threshold_sigma, or inf when off
+  uint32_t gof_window_fast_ = 0;   // gof.window_samples, or UINT32_MAX when off
+  TimeNs inv_dt_ns_ = 0;           // dt_ns of the cached 1/dt
+  double inv_dt_ = 0.0;
+  TimeNs u_scale_dt_ns_ = 0;       // dt_ns of u_scale_
+  alignas(16) std::array<double, kNumChannels> u_scale_{};  // u = y * u_scale_: 1/dt for increments, else 1
 
   // State.
-  std::array<internal::ChannelState, kNumChannels> ch_{};
+  internal::FilterBank f_{};
   std::array<internal::TriadCompensation, 2> comp_{};
+  alignas(16) std::array<double, kNumChannels> T_eval_degC_{};  // comp_[0].T_degC, comp_[1].T_degC
+  bool fast_ready_ = false;     // every channel initialized (and past fast_min_accepted_ with the filter on)
+  bool smoother_ready_ = false; // every smoother initialized
+  int64_t gof_countdown_ = 0;   // fast-path samples before some channel completes a GoF window
+  bool gof_window_start_ = true;  // some channel starts a GoF window on its next accepted sample
+  bool fast_clean_ = false;       // diag_.fault, outlier_run, open_type/event hold their no-fault values
+  bool stuck_restart_lazy_ = false;  // see MaterializeStuckRestart()
+  int64_t stuck_restart_index_ = 0;
+  TimeNs stuck_restart_t_ns_ = 0;
   bool has_prev_ = false;
   TimeNs t_prev_ns_ = 0;
   TimeNs interval_start_ns_ = 0;
   int64_t sample_index_ = 0;
-  Vec3 omega_prev_b_ = Vec3::Zero(), f_prev_b_ = Vec3::Zero();
+  // Calibration and decimation state with the two triads side by side: per
+  // axis i an Eigen::Array2d (gyro, accel), one SSE2 packet (PP §9).
+  using Lanes = Eigen::Array2d;
+  std::array<std::array<Lanes, 3>, 3> A_lanes_;  // (A_gyro(i, j), A_accel(i, j)), PP eq. (2.2)
+  std::array<Lanes, 3> b_lanes_;                 // (b_gyro(i), b_accel(i))
+  std::array<Lanes, 3> rate_prev_;               // (omega_b, f_b) of the previous record
   // Decimation accumulators (PP §6).
-  Vec3 alpha_ = Vec3::Zero(), v_ = Vec3::Zero(), beta_ = Vec3::Zero(), scul_ = Vec3::Zero();
-  Vec3 dalpha_prev_ = Vec3::Zero(), dv_prev_ = Vec3::Zero();
+  std::array<Lanes, 3> sum_;                     // (alpha, v): plain sums
+  std::array<Lanes, 3> d_prev_;                  // (dalpha, dv) of the previous sub-interval
+  Vec3 beta_ = Vec3::Zero(), scul_ = Vec3::Zero();
   uint32_t n_in_interval_ = 0, faulty_in_interval_ = 0;
   uint8_t mask_in_interval_ = 0;
   bool gap_in_interval_ = false;

@@ -46,12 +46,17 @@ class NormalBinning {
   explicit NormalBinning(int bins);
   [[nodiscard]] int bins() const { return bins_; }
   [[nodiscard]] double probability(int j) const { return p_[static_cast<size_t>(j)]; }
-  [[nodiscard]] int Bin(double z) const {
-    // !(z > lo) also catches NaN.
-    if (!(z > -kHalfRange)) return table_[0];
-    if (!(z < kHalfRange)) return table_[kCells - 1];
-    return table_[static_cast<size_t>((z + kHalfRange) * kCellsPerSigma)];
+  [[nodiscard]] int Bin(double z) const { return BinOfCell(Cell(z)); }
+  /// Grid cell of z: floor((z + 6) 512) clamped to [0, kCells - 1] (NaN: 0).
+  /// Branch-free; the clamp also covers z just below 6, where z + 6 rounds to 12.
+  [[nodiscard]] static int Cell(double z) {
+    double c = (z + kHalfRange) * kCellsPerSigma;
+    c = c > 0.0 ? c : 0.0;
+    c = c < kCells - 1.0 ? c : kCells - 1.0;
+    return static_cast<int>(c);
   }
+  /// Bin of grid cell `cell` in [0, kCells).
+  [[nodiscard]] int BinOfCell(int cell) const { return table_[static_cast<size_t>(cell)]; }
   struct Statistics {
     double chi2 = 0.0;    ///< Pearson X^2 = sum (o_j - n p_j)^2 / (n p_j), dof = bins - 1
     double omega2 = 0.0;  ///< grouped Cramer-von Mises W^2 = (1/n) sum_j Z_j^2 p_j, Z_j = sum_{i<=j}(o_i - n p_i)
@@ -59,10 +64,11 @@ class NormalBinning {
   /// Statistics of the counts of one window of n = sum(counts) residuals.
   [[nodiscard]] Statistics Evaluate(std::span<const uint32_t> counts) const;
 
- private:
-  static constexpr double kHalfRange = 6.0;
+  static constexpr double kHalfRange = 6.0;      ///< grid covers [-6, 6) sigma
   static constexpr double kCellsPerSigma = 512.0;
   static constexpr int kCells = 6144;
+
+ private:
   int bins_ = 32;
   std::array<uint8_t, kCells> table_{};
   std::array<double, kMaxGofBins> p_{};
