@@ -1,5 +1,7 @@
 #include "sinsid/noise/allan.hpp"
 
+#include "sinsid/sensor/statistics.hpp"
+
 #include <Eigen/Core>
 
 #if defined(__linux__)
@@ -57,35 +59,11 @@ double OverlappingAvarEdf(size_t n_samples, size_t m_factor, PowerLawNoise type)
   return std::max(edf, 1.0);
 }
 
-// P(a, x) = gamma(a, x) / Gamma(a): power series for x < a + 1, Lentz's
-// continued fraction for Q = 1 - P otherwise (Abramowitz & Stegun 6.5.29, 6.5.31).
+// P(a, x) = 1 - Q(a, x); Q is the primary-processing stage's implementation
+// (series / Lentz continued fraction, Abramowitz & Stegun 6.5.29, 6.5.31).
 double RegularizedGammaP(double a, double x) {
   if (x <= 0.0) return 0.0;
-  const double log_prefactor = -x + a * std::log(x) - std::lgamma(a);
-  if (x < a + 1.0) {
-    double term = 1.0 / a, sum = term;
-    for (int k = 1; k < 10000; ++k) {
-      term *= x / (a + k);
-      sum += term;
-      if (std::fabs(term) < std::fabs(sum) * 1e-16) break;
-    }
-    return std::min(1.0, sum * std::exp(log_prefactor));
-  }
-  const double tiny = 1e-300;
-  double b = x + 1.0 - a, c = 1.0 / tiny, d = 1.0 / b, h = d;
-  for (int i = 1; i < 10000; ++i) {
-    const double an = -i * (i - a);
-    b += 2.0;
-    d = an * d + b;
-    if (std::fabs(d) < tiny) d = tiny;
-    c = b + an / c;
-    if (std::fabs(c) < tiny) c = tiny;
-    d = 1.0 / d;
-    const double del = d * c;
-    h *= del;
-    if (std::fabs(del - 1.0) < 1e-16) break;
-  }
-  return std::max(0.0, 1.0 - std::exp(log_prefactor) * h);
+  return std::clamp(1.0 - sensor::RegularizedGammaQ(a, x), 0.0, 1.0);
 }
 
 double ChiSquareQuantile(double p, double nu) {
