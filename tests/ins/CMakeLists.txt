@@ -1,1 +1,1 @@
-sinsid_add_test(test_mechanization SOURCES test_mechanization.cpp LIBS sinsid_ins LABELS unit)
+sinsid_add_test(test_mechanization SOURCES test_mechanization.cpp test_mechanization_reference.cpp LIBS sinsid_ins LABELS unit)

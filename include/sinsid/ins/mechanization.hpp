@@ -1,9 +1,12 @@
 #pragma once
 // Strapdown mechanization in the local-level ENU frame or a wander-azimuth
 // frame, driven by compensated body-frame increments. Per-sample Update() does
-// no heap allocation and no virtual dispatch (fixed-size Eigen types).
+// no heap allocation, no virtual dispatch and, in normal driving, no square
+// root, division or trigonometric call (docs/mechanization.md sec. 3.1, 3.2, 5).
 // References: Savage, Strapdown Analytics ch. 7 (coning/sculling), Titterton &
 // Weston ch. 11.
+#include <cmath>
+
 #include "sinsid/core/conventions.hpp"
 #include "sinsid/core/time.hpp"
 #include "sinsid/earth/earth.hpp"
@@ -47,6 +50,54 @@ struct ImuIncrement {
   Vec3 dv_b_mps = Vec3::Zero();     ///< integral of f_b
 };
 
+namespace internal {
+
+/// Ellipsoid and normal-gravity constants folded once for the per-sample
+/// formulas (docs/mechanization.md sec. 3.1). Internal to the mechanization.
+struct EarthConstants {
+  double a_m = 0.0, e2 = 0.0;
+  double b_m = 0.0;                     ///< a (1 - e^2)
+  double a_e2_m = 0.0;                  ///< a e^2
+  double omega_ie_radps = 0.0;
+  double gamma_e_mps2 = 0.0;            ///< Somigliana gamma_e
+  double gamma_e_k_mps2 = 0.0;          ///< gamma_e k
+  double h1_pm = 0.0, h2_pm = 0.0;      ///< free-air: 2 (1 + f + m)/a, 4 f/a
+  double h3_pm2 = 0.0;                  ///< free-air: 3/a^2
+};
+EarthConstants MakeEarthConstants(const earth::Ellipsoid& ell);
+
+/// v + d_ds (sin lat - sin lat_ref) + d_dh (h - h_ref).
+struct Linear2 {
+  double v = 0.0, d_ds = 0.0, d_dh = 0.0;
+  [[nodiscard]] double At(double ds, double dh) const { return v + d_ds * ds + d_dh * dh; }
+};
+
+/// First-order model of the position-dependent factors of the mechanization
+/// about (sin lat_ref, h_ref), valid for |sin lat - sin lat_ref| <= max_dsin and
+/// |h - h_ref| <= max_dh_m: second-order remainder < 3e-14 relative (the ENU tan
+/// term < 2e-11 of 1/(R_N + h) up to 85 deg)
+/// (docs/mechanization.md sec. 3.1). Internal to the mechanization.
+struct PositionModel {
+  double sin_lat_ref = 0.0, h_ref_m = 0.0;
+  double max_dsin = -1.0;  ///< validity half-width in sin(lat); < 0: no model yet
+  double max_dh_m = -1.0;
+  Linear2 inv_RN_h;          ///< 1/(R_N + h) (1/m)
+  Linear2 delta;             ///< (1/(R_M + h) - 1/(R_N + h)) / cos^2(lat) (1/m)
+  Linear2 tan_lat_inv_RN_h;  ///< tan(lat)/(R_N + h) (1/m); ENU vertical transport rate
+  Linear2 gamma0_mps2;       ///< Somigliana normal gravity on the ellipsoid (d_dh = 0)
+  [[nodiscard]] bool Contains(double ds, double dh) const {
+    return std::abs(ds) <= max_dsin && std::abs(dh) <= max_dh_m;
+  }
+};
+/// Exact values and first derivatives at (sin_lat, h_m). The box is
+/// |d sin lat| <= 1e-6 (times cos^2 lat in ENU, for the tan term) and |dh| <= 1 m.
+PositionModel BuildPositionModel(const EarthConstants& c, double sin_lat, double h_m, NavFrame frame);
+/// gamma(h)/gamma_0 = 1 - h1 h + h2 sin^2(lat) h + h3 h^2 (Groves 2.140), exact.
+inline double HeightGravityFactor(const EarthConstants& c, double sin2_lat, double h_m) {
+  return 1.0 + h_m * (c.h3_pm2 * h_m + c.h2_pm * sin2_lat - c.h1_pm);
+}
+
+}  // namespace internal
 
 /// Strapdown mechanization (docs/mechanization.md). Integrates attitude,
 /// velocity and position from body-frame increments in the frame f chosen at
@@ -81,20 +132,17 @@ class Mechanization {
   [[nodiscard]] NavFrame frame() const { return frame_; }
 
  private:
-  /// Earth-dependent terms at one epoch, resolved in f.
-  struct EarthTerms {
-    Vec3 omega_in_f = Vec3::Zero();  ///< omega_ie_f + omega_ef_f (rad/s)
-    Vec3 a_f = Vec3::Zero();         ///< g_f - (2 omega_ie_f + omega_ef_f) x v_f (m/s^2)
+  /// Position-dependent quantities at one epoch (docs/mechanization.md sec. 3.1).
+  struct Local {
+    double omega_ie_x, omega_ie_y, omega_ie_z;  ///< omega_ie_f, Earth rate resolved in f (rad/s)
+    double D_xx, D_xy, D_yy;  ///< horizontal curvature in f (1/m): omega_ef_f,xy = D (Up x v_f)
+    double tan_lat_inv_RN_h;  ///< tan(lat)/(R_N + h) (1/m), ENU vertical transport rate; 0 in w
+    double g_mps2;            ///< normal gravity magnitude
   };
-  struct Local {  ///< position-dependent quantities at one epoch
-    double sin_lat, cos_lat, cos_alpha, sin_alpha, inv_RM_h, inv_RN_h, inv_W;
-    Vec3 omega_ie_f;
-  };
-  [[nodiscard]] Local LocalAt() const;
-  [[nodiscard]] Vec3 TransportRate_f(const Local& l, const Vec3& v_f) const;
+  /// Local terms at the current position; rebuilds pm_ when it left its box.
+  [[nodiscard]] Local LocalTerms();
 
-  earth::Ellipsoid ell_;
-  earth::NormalGravityConstants gravity_;
+  internal::EarthConstants c_;
   IntegrationMethod method_;
   NavFrame frame_;
 
@@ -104,11 +152,14 @@ class Mechanization {
   Quat q_e_f_ = Quat::Identity();  ///< rotates f vectors into ECEF (position + wander angle)
   double h_m_ = 0.0;               ///< ellipsoidal height
 
-  Vec3 dtheta_prev_b_ = Vec3::Zero();
-  Vec3 dv_prev_b_ = Vec3::Zero();
+  Vec3 dtheta_prev12_b_ = Vec3::Zero();  ///< dtheta_{k-1} / 12 (rad), pre-scaled for coning/sculling
+  Vec3 dv_prev12_b_ = Vec3::Zero();      ///< dv_{k-1} / 12 (m/s), pre-scaled for sculling
   double dt_prev_s_ = 0.0;
-  EarthTerms earth_prev_;          ///< at epoch k-2, for midpoint extrapolation
+  Vec3 omega_in_prev_f_ = Vec3::Zero();  ///< omega_in_f at epoch k-2, for midpoint extrapolation
+  Vec3 a_prev_f_ = Vec3::Zero();         ///< a_f at epoch k-2 (gravity + Coriolis)
   bool has_prev_ = false;
+  int steps_since_renorm_ = 0;     ///< quaternions are renormalized every few steps (docs sec. 3.2)
+  internal::PositionModel pm_;     ///< radii and gravity about a nearby reference point
 
   mutable NavState out_;
   mutable double out_alpha_rad_ = 0.0;
