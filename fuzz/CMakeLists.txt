@@ -1,11 +1,33 @@
-# libFuzzer targets, one per parser (built only with -DSINSID_BUILD_FUZZ=ON and
-# clang++; scripts/fuzz-smoke.sh builds and runs them):
-#   cmake -S . -B build-fuzz -DCMAKE_CXX_COMPILER=clang++ -DSINSID_BUILD_FUZZ=ON \
-#         -DBUILD_TESTING=OFF -DSINSID_BUILD_BENCH=OFF
-#   cmake --build build-fuzz --target sinsid_fuzz
-# The io and core sources are compiled once more with coverage instrumentation
-# and ASan+UBSan (an object library private to the fuzz targets), so the
-# project's own libraries in the same build tree stay uninstrumented.
+# Fuzz harnesses, one per parser. Two ways to build them:
+# 1. libFuzzer targets (-DSINSID_BUILD_FUZZ=ON, clang++; scripts/fuzz-smoke.sh
+#    builds and runs them for exploratory fuzzing):
+#      cmake -S . -B build-fuzz -DCMAKE_CXX_COMPILER=clang++ -DSINSID_BUILD_FUZZ=ON \
+#            -DBUILD_TESTING=OFF -DSINSID_BUILD_BENCH=OFF
+#      cmake --build build-fuzz --target sinsid_fuzz
+#    The io and core sources are compiled once more with coverage instrumentation
+#    and ASan+UBSan (an object library private to the fuzz targets), so the
+#    project's own libraries in the same build tree stay uninstrumented.
+# 2. Otherwise (any compiler, BUILD_TESTING): each harness is linked with
+#    corpus_main.cpp and registered as a ctest test that replays the checked-in
+#    corpus (tests/data/malformed/ and fuzz/corpus/<target>/, which keeps every
+#    input a fuzz run ever crashed on). Deterministic; under the asan preset it
+#    runs with the sanitizers.
+set(sinsid_fuzz_targets kf_gins gnss_ins_sim rtklib_pos csv tag npy drive_file)
+if(NOT SINSID_BUILD_FUZZ)
+  foreach(t ${sinsid_fuzz_targets})
+    add_executable(fuzz_${t}_corpus fuzz_${t}.cpp corpus_main.cpp)
+    target_include_directories(fuzz_${t}_corpus PRIVATE ${PROJECT_SOURCE_DIR}/src)
+    target_link_libraries(fuzz_${t}_corpus PRIVATE sinsid::core sinsid_flags)
+    set(dirs ${PROJECT_SOURCE_DIR}/tests/data/malformed)
+    if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t})
+      list(APPEND dirs ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t})
+    endif()
+    add_test(NAME fuzz_corpus_${t} COMMAND fuzz_${t}_corpus ${dirs})
+    set_tests_properties(fuzz_corpus_${t} PROPERTIES LABELS unit)
+  endforeach()
+  return()
+endif()
+
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "SINSID_BUILD_FUZZ needs clang++ (libFuzzer); got ${CMAKE_CXX_COMPILER_ID}")
 endif()
@@ -18,7 +40,7 @@ target_link_libraries(sinsid_fuzz_io PUBLIC Eigen3::Eigen nlohmann_json::nlohman
 target_compile_options(sinsid_fuzz_io PRIVATE ${fuzz_flags} -fsanitize=fuzzer-no-link)
 
 add_custom_target(sinsid_fuzz)
-foreach(t kf_gins gnss_ins_sim rtklib_pos csv tag npy drive_file)
+foreach(t ${sinsid_fuzz_targets})
   add_executable(fuzz_${t} fuzz_${t}.cpp)
   target_link_libraries(fuzz_${t} PRIVATE sinsid_fuzz_io sinsid_flags)
   target_compile_options(fuzz_${t} PRIVATE ${fuzz_flags} -fsanitize=fuzzer)

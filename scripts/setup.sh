@@ -12,18 +12,26 @@ pkgs=(build-essential cmake pkg-config git
       libgtest-dev libgmock-dev libbenchmark-dev
       libssl-dev libxxhash-dev zlib1g-dev
       python3 python3-jsonschema
-      clang libfuzzer-14-dev)
+      chromium)
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO="sudo"
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
 if ((${#missing[@]})); then
   echo "setup: installing ${missing[*]}" >&2
-  SUDO=""
-  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
   $SUDO apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
+
+# Report front end (web/): uPlot from the npm registry, pinned by
+# web/package-lock.json. Debian's npm only when there is no npm at all (a
+# nodesource nodejs already ships one and conflicts with Debian's).
+if ! command -v npm >/dev/null; then
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends nodejs npm >/dev/null
+fi
+[ -f web/node_modules/uplot/dist/uPlot.iife.min.js ] || (cd web && npm ci --no-audit --no-fund --loglevel=error >/dev/null)
 
 cmake --preset "$preset" >/dev/null
 cmake --build --preset "$preset"

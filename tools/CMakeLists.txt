@@ -17,3 +17,11 @@ add_executable(sinsid ${CMAKE_CURRENT_SOURCE_DIR}/sinsid/main.cpp ${sinsid_cmd_s
 target_include_directories(sinsid PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/sinsid)
 target_link_libraries(sinsid PRIVATE sinsid::core CLI11::CLI11 sinsid_flags)
 target_compile_definitions(sinsid PRIVATE SINSID_VERSION="${PROJECT_VERSION}")
+
+# Git commit of the source tree (recorded in qa.json; "unknown" outside git).
+execute_process(COMMAND git rev-parse HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+                OUTPUT_VARIABLE SINSID_GIT_HASH OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET RESULT_VARIABLE git_rc)
+if(NOT git_rc EQUAL 0 OR NOT SINSID_GIT_HASH)
+  set(SINSID_GIT_HASH "unknown")
+endif()
+target_compile_definitions(sinsid PRIVATE SINSID_GIT_HASH="${SINSID_GIT_HASH}")

@@ -91,6 +91,7 @@ Expected<NpyArray> ParseNpy(std::string_view b, const std::string& file) {
                                          std::to_string(b.size() - data_off));
   }
   a.data.resize(n);
+  if (n == 0) return a;  // empty array: nothing to copy (memcpy from a null pointer is UB)
   if (!fortran || a.cols == 1) {
     std::memcpy(a.data.data(), b.data() + data_off, n * 8);
   } else {

@@ -123,7 +123,11 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
   Kf kf(ell);
   filter::EskfConfig fcfg = c.filter;
   fcfg.R_b_s = d.meta.q_b_s.toRotationMatrix();
-  fcfg.lever_arm_b_m = d.meta.lever_arm_b_m;
+  const Vec3 lever_arm_b_m = c.lever_arm_override ? c.lever_arm_b_m : d.meta.lever_arm_b_m;
+  fcfg.lever_arm_b_m = lever_arm_b_m;
+  const TimeNs gnss_offset_ns = SToNs(c.gnss_time_offset_s);
+  // GNSS epoch k on the IMU time base (ReplayConfig::gnss_time_offset_s).
+  auto gnss_t_ns = [&](size_t k) { return d.gnss[k].t_ns + gnss_offset_ns; };
 
   enum class Phase { kCoarse, kFine, kNav } phase = Phase::kCoarse;
   align::StaticAccumulator coarse;
@@ -143,8 +147,11 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
   ins::NavState nav;
   const auto& recs = d.imu.records;
   const bool has_t = !d.imu.temperature.empty(), has_st = !d.imu.status.empty();
-  out->nav.reserve(static_cast<size_t>(std::max(0.0, NsToS(recs.back().t_ns - tm.nav_ns)) *
-                                       std::max(c.nav_output_rate_hz, 1.0)) + 16);
+  if (c.record_series) {
+    out->nav.reserve(static_cast<size_t>(std::max(0.0, NsToS(recs.back().t_ns - tm.nav_ns)) *
+                                         std::max(c.nav_output_rate_hz, 1.0)) + 16);
+  }
+  out->innovations.reserve(2 * d.gnss.size());
 
   auto euler_deg = [](const Quat& q, double* h, double* p, double* r) {
     const EulerAngles e = EulerFrom_R_n_b(q.toRotationMatrix());
@@ -203,6 +210,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     return {};
   };
   auto record_estimates = [&](TimeNs t_ns) {
+    if (!c.record_series) return;
     const auto& s = kf.sensor_errors();
     const auto& P = kf.P();
     SensorEstimateRow row;
@@ -215,10 +223,17 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     }
     out->sensor_estimates.push_back(row);
   };
-  auto log_update = [&](const filter::UpdateReport& u, int kind) {
+  auto log_update = [&](const filter::UpdateReport& u, int kind, int epoch) {
     if (u.outcome == filter::UpdateOutcome::kSkipped) return;
     InnovationRow row{NsToS(u.t_ns), kind, static_cast<int>(u.outcome), u.innovation, Vec3::Zero(), u.d2};
     for (int k = 0; k < 3; ++k) row.normalized[k] = u.S(k, k) > 0 ? u.innovation[k] / std::sqrt(u.S(k, k)) : 0.0;
+    row.epoch = epoch;
+    row.S = u.S;
+    row.log_det_S = u.log_det_S;
+    // Whitened innovation L^-1 nu (S = L L'): the residual block of the
+    // innovation likelihood, |L^-1 nu|^2 = nu' S^-1 nu.
+    const Eigen::LLT<Mat3> llt(u.S);
+    if (llt.info() == Eigen::Success) row.whitened = llt.matrixL().solve(u.innovation);
     out->innovations.push_back(row);
     if (u.outcome == filter::UpdateOutcome::kRejected) return;
     if (kind == 0) sum_pos2 += u.innovation.squaredNorm(), ++n_pos;
@@ -249,7 +264,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     if (phase == Phase::kFine) {
       if (t <= tm.nav_ns) {
         fine.Add(inc);  // Eqs. (4), (6) at 1 Hz
-        while (gi < d.gnss.size() && d.gnss[gi].t_ns <= t) ++gi;  // GNSS not used while aligning
+        while (gi < d.gnss.size() && gnss_t_ns(gi) <= t) ++gi;  // GNSS not used while aligning
         continue;
       }
       if (Status s = start_navigation(t - SToNs(inc.dt_s)); !s) return s;
@@ -260,14 +275,17 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     kf.Predict(inc, mech.state());
 
     // Navigation: GNSS epochs up to this navigation epoch.
-    while (gi < d.gnss.size() && d.gnss[gi].t_ns <= t) {
-      const io::GnssEpoch fix = ShiftFix(ell, d.gnss[gi], t);
+    while (gi < d.gnss.size() && gnss_t_ns(gi) <= t) {
+      io::GnssEpoch stamped = d.gnss[gi];
+      stamped.t_ns = gnss_t_ns(gi);
+      const io::GnssEpoch fix = ShiftFix(ell, stamped, t);
+      const int epoch = static_cast<int>(gi);
       ++gi;
       nav = mech.state();
       size_t w = 0;
       if (InWindow(windows, fix.t_ns, &w)) {
         // Withheld: score INS (at the antenna) against GNSS, paper's dS.
-        const Vec3 l_n = nav.q_n_b * d.meta.lever_arm_b_m;
+        const Vec3 l_n = nav.q_n_b * lever_arm_b_m;
         const earth::Radii r = earth::RadiiOfCurvature(ell, nav.lat_rad);
         const double lat_ant = nav.lat_rad + l_n.y() / (r.R_meridian_m + nav.h_m);
         const double lon_ant = nav.lon_rad + l_n.x() / ((r.R_prime_vertical_m + nav.h_m) * std::cos(nav.lat_rad));
@@ -276,6 +294,11 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
         o.end_circular_error_m = ds;
         o.max_circular_error_m = std::max(o.max_circular_error_m, ds);
         if (fix.has_velocity) o.end_velocity_error_enu_mps = nav.v_n_mps - fix.v_enu_mps;
+        const Vec3 dpos_enu_m((lon_ant - fix.lon_rad) * (r.R_prime_vertical_m + nav.h_m) * std::cos(nav.lat_rad),
+                              (lat_ant - fix.lat_rad) * (r.R_meridian_m + nav.h_m), nav.h_m + l_n.z() - fix.h_m);
+        o.end_position_error_enu_m = dpos_enu_m;
+        out->outage_samples.push_back({static_cast<int>(w), epoch, NsToS(fix.t_ns), dpos_enu_m, fix.has_velocity,
+                                       fix.has_velocity ? Vec3(nav.v_n_mps - fix.v_enu_mps) : Vec3::Zero()});
         ++o.gnss_epochs;
         io::GeodeticPosition tp;
         if (cursor.At(fix.t_ns, &tp)) {
@@ -286,15 +309,15 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
         continue;
       }
       const filter::GnssUpdateReport rep = kf.UpdateGnss(fix, &nav);
-      log_update(rep.position, 0);
-      log_update(rep.velocity, 1);
+      log_update(rep.position, 0, epoch);
+      log_update(rep.velocity, 1, epoch);
       if (rep.any_applied) mech.Reset(nav);
       record_estimates(t);
     }
     ++out->nav_epochs;
     if (out_step_ns == 0 || t >= next_out_ns) {
       const ins::NavState& st = mech.state();
-      out->nav.push_back(MakeRow(st));
+      if (c.record_series) out->nav.push_back(MakeRow(st));
       next_out_ns += out_step_ns;
       io::GeodeticPosition tp;
       if (cursor.At(t, &tp)) {
@@ -347,6 +370,12 @@ bool ReplayConfig::IsValid(std::string* why) const {
   };
   if (states != 15 && states != 21 && states != 33 && states != 36) return fail("states: must be 15, 21, 33 or 36");
   if (default_coarse_s <= 0) return fail("timing.default_coarse_s: must be > 0");
+  if (!std::isfinite(gnss_time_offset_s) || std::abs(gnss_time_offset_s) > 10.0) {
+    return fail("timing.gnss_time_offset_s: must be finite, |offset| <= 10 s");
+  }
+  if (lever_arm_override && !(lever_arm_b_m.allFinite() && lever_arm_b_m.norm() < 100.0)) {
+    return fail("gnss_lever_arm_b_m: must be finite, shorter than 100 m");
+  }
   for (const auto& o : outages) {
     if (!(o.length_s > 0) || !std::isfinite(o.start_s)) return fail("outages: each needs start_s and length_s > 0");
   }

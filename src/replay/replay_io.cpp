@@ -24,7 +24,8 @@ Expected<ReplayConfig> ReplayConfigFromJson(const nlohmann::json& j, const std::
   ReplayConfig c;
   if (!j.is_object()) return KeyError(where, "", "config must be a JSON object");
   static const char* kKeys[] = {"calibration", "primary", "filter", "states", "mechanization", "timing",
-                                "outages", "outage_every", "output", "schema", "comment"};
+                                "outages", "outage_every", "output", "schema", "comment",
+                                "gnss_lever_arm_b_m", "identification"};
   for (const auto& [k, v] : j.items()) {
     if (std::find(std::begin(kKeys), std::end(kKeys), k) == std::end(kKeys)) return KeyError(where, k, "unknown key");
   }
@@ -62,9 +63,18 @@ Expected<ReplayConfig> ReplayConfigFromJson(const nlohmann::json& j, const std::
         else if (k == "navigation_start_s") c.navigation_start_s = v.get<double>();
         else if (k == "default_coarse_s") c.default_coarse_s = v.get<double>();
         else if (k == "fine_alignment") c.fine_alignment = v.get<bool>();
+        else if (k == "gnss_time_offset_s") c.gnss_time_offset_s = v.get<double>();
         else return KeyError(where, "timing." + k, "unknown key");
       }
     }
+    if (j.contains("gnss_lever_arm_b_m")) {
+      const auto& l = j["gnss_lever_arm_b_m"];
+      if (!l.is_array() || l.size() != 3) return KeyError(where, "gnss_lever_arm_b_m", "expected [x, y, z] in metres, body axes");
+      c.lever_arm_override = true;
+      c.lever_arm_b_m = Vec3(l[0].get<double>(), l[1].get<double>(), l[2].get<double>());
+    }
+    // "identification" (written by sinsid identify) records where the values
+    // came from; it does not change the replay.
     if (j.contains("outages")) {
       for (const auto& o : j["outages"]) c.outages.push_back({o.at("start_s").get<double>(), o.at("length_s").get<double>()});
     }
@@ -95,7 +105,8 @@ nlohmann::json ToJson(const ReplayConfig& c) {
   j["mechanization"] = {{"frame", c.wander_azimuth ? "wander_azimuth" : "enu"}};
   j["timing"] = {{"coarse_start_s", c.coarse_start_s}, {"fine_start_s", c.fine_start_s},
                  {"navigation_start_s", c.navigation_start_s}, {"default_coarse_s", c.default_coarse_s},
-                 {"fine_alignment", c.fine_alignment}};
+                 {"fine_alignment", c.fine_alignment}, {"gnss_time_offset_s", c.gnss_time_offset_s}};
+  if (c.lever_arm_override) j["gnss_lever_arm_b_m"] = V3(c.lever_arm_b_m);
   nlohmann::json o = nlohmann::json::array();
   for (const auto& w : c.outages) o.push_back({{"start_s", w.start_s}, {"length_s", w.length_s}});
   j["outages"] = o;

@@ -47,6 +47,16 @@ struct ReplayConfig {
   double outage_every_period_s = 0.0, outage_every_length_s = 0.0;
   /// nav.csv rows per second (every navigation epoch when <= 0).
   double nav_output_rate_hz = 10.0;
+  /// false: skip the nav rows and sensor-estimate rows (identification only
+  /// needs innovations and outage samples; saves memory traffic per call).
+  bool record_series = true;
+  /// IMU-GNSS time offset: a fix stamped t on the drive's time base was taken
+  /// at IMU time t + gnss_time_offset_s (JSON timing.gnss_time_offset_s).
+  double gnss_time_offset_s = 0.0;
+  /// GNSS antenna lever arm (body axes, m) replacing DriveMetadata::lever_arm_b_m
+  /// when lever_arm_override is set (JSON gnss_lever_arm_b_m).
+  bool lever_arm_override = false;
+  Vec3 lever_arm_b_m = Vec3::Zero();
 
   bool IsValid(std::string* why) const;
 };
@@ -71,12 +81,26 @@ struct InnovationRow {
   Vec3 nu;  ///< GNSS minus INS, ENU
   Vec3 normalized;  ///< nu_i / sqrt(S_ii)
   double d2;
+  int epoch = -1;   ///< index of the GNSS epoch in Drive::gnss
+  Vec3 whitened = Vec3::Zero();  ///< L^-1 nu with S = L L' (before inflation): d2 = |whitened|^2
+  Mat3 S = Mat3::Zero();         ///< innovation covariance H P H' + R (before inflation)
+  double log_det_S = 0.0;        ///< ln det S
+};
+/// INS minus GNSS at one withheld GNSS epoch inside an outage window.
+struct OutageSample {
+  int outage = 0;   ///< index into ReplayResult::outages
+  int epoch = 0;    ///< index of the GNSS epoch in Drive::gnss
+  double t_s = 0;
+  Vec3 position_error_enu_m = Vec3::Zero();   ///< INS (antenna) minus GNSS, local ENU metres
+  bool has_velocity = false;
+  Vec3 velocity_error_enu_mps = Vec3::Zero(); ///< INS minus GNSS
 };
 struct OutageResult {
   double start_s = 0, length_s = 0;
   double end_circular_error_m = 0, max_circular_error_m = 0;  ///< INS (antenna) minus GNSS
   double truth_end_circular_error_m = -1, truth_max_circular_error_m = -1;  ///< INS minus truth; -1: no truth
   Vec3 end_velocity_error_enu_mps = Vec3::Zero();  ///< INS minus GNSS
+  Vec3 end_position_error_enu_m = Vec3::Zero();    ///< INS (antenna) minus GNSS
   int gnss_epochs = 0;
 };
 struct AlignmentResult {
@@ -95,6 +119,7 @@ struct ReplayResult {
   std::vector<SensorEstimateRow> sensor_estimates;
   std::vector<InnovationRow> innovations;
   std::vector<OutageResult> outages;
+  std::vector<OutageSample> outage_samples;  ///< every withheld epoch, in time order
   std::vector<sensor::FaultEvent> faults;
   sensor::FaultCounts fault_counts;
   filter::FilterStats filter_stats;

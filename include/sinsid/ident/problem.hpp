@@ -1,0 +1,187 @@
+#pragma once
+// The identification problem: the replay engine as a deterministic objective
+// over one or several drives with shared (or per-drive) parameters.
+//
+// Residual vector r(u) of fixed length (slots keyed by drive, GNSS epoch and
+// observation kind, so the length never depends on which updates the robust
+// gate rejected; an absent observation contributes 0):
+//   innovation slots  L_k^-1 nu_k (3 per position and per velocity update),
+//                     S_k = L_k L_k' the innovation covariance; every GNSS
+//                     update counts, also those the filter's gate rejected
+//                     (|L^-1 nu|^2 capped at outlier_d2_cap);
+//   log-det slots     sqrt(ln det S_k + C), C = kLogDetOffset, so that
+//                     sum r^2 = sum_k (nu_k' S_k^-1 nu_k + ln det S_k) + const,
+//                     the innovation likelihood (-2 ln L up to constants)
+//                     of the stochastic parameters (alpha, sigma, noise);
+//   outage slots      INS minus GNSS position / sigma_pos and velocity /
+//                     sigma_vel at every withheld epoch of every outage window
+//                     (the paper's tuning criterion, as residuals);
+//   prior slots       (u - u_prior) / sigma_u.
+// Objective F(u) = sum r^2. Which slot groups are active is ObjectiveKind.
+//
+// Evaluations are pure functions of u: Evaluate() may run concurrently;
+// EvaluateMany() spreads points over threads and returns results in input
+// order, so every result is bitwise independent of the thread count.
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "sinsid/core/status.hpp"
+#include "sinsid/ident/parameters.hpp"
+#include "sinsid/io/drive.hpp"
+#include "sinsid/replay/replay.hpp"
+
+namespace sinsid::ident {
+
+enum class ObjectiveKind {
+  kInnovationLikelihood,  ///< innovation + log-det slots (stochastic parameters)
+  kOutagePrediction,      ///< outage slots
+  kResidualLeastSquares,  ///< innovation + outage slots (deterministic parameters)
+};
+const char* ToString(ObjectiveKind k);
+Expected<ObjectiveKind> ObjectiveKindFromString(const std::string& s);
+
+/// ln det S offset of the log-det slots: sqrt(ln det S + C) stays real for
+/// S down to (4.5e-5)^2 per axis (SI units); below, the slot is clamped at 0.
+inline constexpr double kLogDetOffset = 60.0;
+
+struct DriveCase {
+  std::string name;                 ///< for messages and the QA record
+  const io::Drive* drive = nullptr; ///< not owned; must outlive the problem
+  replay::ReplayConfig config;      ///< starting (factory) config of this drive
+  const replay::ReferenceTrajectory* reference = nullptr;  ///< optional truth
+};
+
+struct ObjectiveOptions {
+  ObjectiveKind kind = ObjectiveKind::kInnovationLikelihood;
+  double outage_position_sigma_m = 10.0;   ///< outage slot scale (position)
+  double outage_velocity_sigma_mps = 0.5;  ///< outage slot scale (velocity)
+  bool use_velocity = true;                ///< velocity innovations/outage errors
+  /// Cap on nu' S^-1 nu per observation (outliers; 0 = none). Applies to
+  /// rejected and applied updates alike, so the observation set is fixed.
+  double outlier_d2_cap = 100.0;
+  int threads = 2;                         ///< EvaluateMany workers (results do not depend on it)
+};
+
+/// Per-slot observation data of one evaluation (for the Fisher information).
+struct SlotObservation {
+  bool present = false;
+  Vec3 nu = Vec3::Zero();
+  Mat3 S = Mat3::Identity();
+};
+
+struct Evaluation {
+  bool ok = false;
+  std::string error;         ///< replay error when !ok
+  Eigen::VectorXd residuals; ///< fixed length Problem::num_residuals()
+  double objective = 0.0;    ///< sum of squared residuals
+  /// Per drive: the replay's own metrics (for QA before/after).
+  std::vector<double> innovation_objective, outage_ds_rms_m, outage_ds_max_m, rms_position_innovation_m,
+      rms_velocity_innovation_mps, truth_outage_ds_rms_m;
+  std::vector<SlotObservation> slots;  ///< innovation slots (2 per GNSS epoch per drive), when requested
+  int64_t updates_rejected = 0, updates_applied = 0;
+};
+
+class Problem {
+ public:
+  /// Validates the parameters against the drives (per-drive parameters get one
+  /// solver coordinate per drive) and runs nothing yet.
+  static Expected<Problem> Create(std::vector<DriveCase> drives, std::vector<Parameter> params,
+                                  ObjectiveOptions options);
+
+  int num_parameters() const { return static_cast<int>(coords_.size()); }
+  int num_residuals() const { return num_residuals_; }
+  const std::vector<Parameter>& parameters() const { return params_; }
+  const std::vector<DriveCase>& drives() const { return drives_; }
+  const ObjectiveOptions& options() const { return options_; }
+  void set_kind(ObjectiveKind k) { options_.kind = k; }
+
+  /// Solver coordinate i: which parameter, and which drive (-1 shared).
+  struct Coordinate {
+    int parameter;
+    int drive;
+    std::string label;  ///< name, or name@drive
+  };
+  const std::vector<Coordinate>& coordinates() const { return coords_; }
+
+  /// Residual rows grouped as the solver's residual blocks: one per
+  /// observation (3 rows, robust loss applies) or per log-det / prior slot
+  /// (1 row, never robustified); only the groups the objective kind uses.
+  struct ResidualGroup {
+    int first_row;
+    int size;
+    bool robust;
+  };
+  std::vector<ResidualGroup> ActiveResidualGroups() const;
+
+  /// Starting point (factory values) and bounds in solver coordinates.
+  Eigen::VectorXd StartPoint() const;
+  Eigen::VectorXd LowerBounds() const;
+  Eigen::VectorXd UpperBounds() const;
+  /// Parameter value (edge unit) of coordinate i at u.
+  double Value(const Eigen::VectorXd& u, int i) const;
+  /// The config of drive d at u (the drive's start config with u applied).
+  replay::ReplayConfig ConfigAt(const Eigen::VectorXd& u, int d) const;
+  /// Replace the starting point (values of the start configs) by u.
+  void Rebase(const Eigen::VectorXd& u);
+
+  /// One evaluation (drives run sequentially). Thread-safe.
+  Evaluation Evaluate(const Eigen::VectorXd& u, bool with_slots = false) const;
+  /// Several points in parallel (options().threads), results in input order.
+  std::vector<Evaluation> EvaluateMany(const std::vector<Eigen::VectorXd>& points, bool with_slots = false) const;
+
+  /// Central-difference Jacobian dr/du (num_residuals x num_parameters): the
+  /// 2n perturbed replays run in parallel; step h_i = step * max(1, |u_i|)
+  /// (pulled inside the bounds). Also returns the evaluations at u +- h e_i
+  /// in *plus / *minus when given (for the Fisher information).
+  Status Jacobian(const Eigen::VectorXd& u, double step, Eigen::MatrixXd* J, std::vector<Evaluation>* plus = nullptr,
+                  std::vector<Evaluation>* minus = nullptr, Eigen::VectorXd* h_out = nullptr) const;
+
+  /// Counters (atomic: shared by solver threads).
+  int64_t evaluations() const { return evaluations_->load(); }
+  double replay_seconds() const { return static_cast<double>(replay_ns_->load()) * 1e-9; }
+
+ private:
+  Problem() = default;
+  std::vector<DriveCase> drives_;
+  std::vector<Parameter> params_;
+  ObjectiveOptions options_;
+  std::vector<Coordinate> coords_;
+  std::vector<int> gnss_offset_;  ///< first innovation-slot group of each drive
+  int num_innov_groups_ = 0;      ///< sum of GNSS epochs over drives
+  int num_residuals_ = 0;
+  std::shared_ptr<std::atomic<int64_t>> evaluations_ = std::make_shared<std::atomic<int64_t>>(0);
+  std::shared_ptr<std::atomic<int64_t>> replay_ns_ = std::make_shared<std::atomic<int64_t>>(0);
+};
+
+/// Posterior of the parameters at u: covariance in solver coordinates and
+/// natural sigma per coordinate, from an information matrix.
+struct Posterior {
+  Eigen::MatrixXd information;   ///< Fisher information in solver coordinates (incl. priors)
+  Eigen::MatrixXd covariance_u;  ///< (pseudo-)inverse of information
+  Eigen::VectorXd sigma;         ///< natural units (edge unit) per coordinate
+  Eigen::MatrixXd correlation;
+  int rank = 0;
+  double condition_number = 0;
+  std::vector<bool> in_null_space;  ///< coordinate not determined (rank deficiency)
+};
+
+/// Expected Fisher information of the innovation likelihood (the Cramer-Rao
+/// bound is its inverse), from central differences of nu_k and S_k:
+///   I_ij = sum_k dnu_k/du_i' S_k^-1 dnu_k/du_j + 1/2 tr(S_k^-1 dS_k/du_i S_k^-1 dS_k/du_j)
+/// plus 1/sigma_u^2 on the diagonal for priors.
+Eigen::MatrixXd LikelihoodFisherInformation(const Problem& p, const Evaluation& at, const std::vector<Evaluation>& plus,
+                                            const std::vector<Evaluation>& minus, const Eigen::VectorXd& h);
+/// Gauss-Newton information J'J of the residuals (priors included in J).
+Eigen::MatrixXd GaussNewtonInformation(const Eigen::MatrixXd& J);
+/// Invert an information matrix with rank detection (eigenvalues below
+/// rel_tol * max are treated as zero; coordinates with most of their weight in
+/// that null space are flagged).
+Posterior MakePosterior(const Problem& p, const Eigen::VectorXd& u, const Eigen::MatrixXd& information,
+                        double rel_tol = 1e-10);
+
+}  // namespace sinsid::ident

@@ -1,0 +1,82 @@
+#pragma once
+// Solver adapters over ident::Problem (sources in solvers/ceres, solvers/nlopt).
+// Both minimize F(u) = |r(u)|^2 in solver coordinates within the bounds, stop
+// cleanly on request (*stop becomes true, e.g. Ctrl-C) with the best point so
+// far, and report a convergence trace.
+#include <atomic>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+#include <nlohmann/json.hpp>
+
+#include "sinsid/core/status.hpp"
+#include "sinsid/ident/problem.hpp"
+
+namespace sinsid::solvers {
+
+struct TraceEntry {
+  int iteration = 0;
+  int64_t evaluations = 0;   ///< replay evaluations so far (Problem counter, whole run)
+  double objective = 0;      ///< at this iterate
+  double best = 0;           ///< best so far
+  double elapsed_s = 0;
+  Eigen::VectorXd u;         ///< iterate (solver coordinates)
+};
+using ProgressFn = std::function<void(const std::string& stage, const TraceEntry&)>;
+
+struct SolveResult {
+  std::string solver;        ///< "ceres" or "nlopt"
+  std::string algorithm;     ///< e.g. "levenberg_marquardt", "LN_BOBYQA"
+  nlohmann::json options;    ///< as used
+  Eigen::VectorXd u;         ///< best point
+  double initial_objective = 0, final_objective = 0;
+  int iterations = 0;
+  int64_t evaluations = 0;   ///< replay evaluations by this solve
+  std::string termination;   ///< solver's reason
+  bool converged = false;
+  bool interrupted = false;
+  double wall_s = 0;
+  std::vector<TraceEntry> trace;
+  /// Ceres only: covariance of u from ceres::Covariance (empty if unavailable),
+  /// and whether it reported rank deficiency.
+  Eigen::MatrixXd ceres_covariance_u;
+  bool ceres_rank_deficient = false;
+};
+
+struct CeresOptions {
+  std::string strategy = "levenberg_marquardt";  ///< or "dogleg"
+  std::string loss = "none";                     ///< "none", "huber", "cauchy"
+  double loss_scale = 3.0;                       ///< in whitened units (sigma)
+  int max_iterations = 15;
+  double function_tolerance = 1e-5;
+  double parameter_tolerance = 1e-6;
+  double gradient_tolerance = 1e-8;
+  double jacobian_step = 1e-3;  ///< central-difference step in solver units (relative above 1)
+  double max_time_s = 1e9;
+  bool covariance = true;       ///< run ceres::Covariance at the solution
+  const std::atomic<bool>* stop = nullptr;
+  ProgressFn progress;
+};
+Expected<SolveResult> SolveWithCeres(const ident::Problem& problem, const Eigen::VectorXd& u0, const CeresOptions& opt);
+
+struct NloptOptions {
+  /// NLopt algorithm name: LN_BOBYQA, LN_COBYLA, LN_SBPLX, LN_NELDERMEAD,
+  /// GN_DIRECT_L, GN_CRS2_LM, GN_ISRES, G_MLSL_LDS.
+  std::string algorithm = "LN_BOBYQA";
+  std::string local_algorithm = "LN_BOBYQA";  ///< for G_MLSL_LDS
+  int max_evaluations = 200;     ///< per start
+  double max_time_s = 1e9;       ///< whole solve
+  double xtol_rel = 1e-3, ftol_abs = 1e-3;
+  double initial_step = 0.3;     ///< solver units (about 35 % on log parameters)
+  int starts = 1;                ///< multi-start: the start point plus starts-1 Halton points
+  unsigned seed = 1;             ///< NLopt's stochastic algorithms
+  const std::atomic<bool>* stop = nullptr;
+  ProgressFn progress;
+};
+Expected<SolveResult> SolveWithNlopt(const ident::Problem& problem, const Eigen::VectorXd& u0, const NloptOptions& opt);
+/// Algorithm names accepted by NloptOptions::algorithm.
+std::vector<std::string> NloptAlgorithms();
+
+}  // namespace sinsid::solvers

@@ -1,0 +1,360 @@
+// The replay as an objective (include/sinsid/ident/problem.hpp).
+#include "sinsid/ident/problem.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <thread>
+
+namespace sinsid::ident {
+namespace {
+
+// Slot groups per drive with G GNSS epochs (rows):
+//   innovation  [0, 6G)          epoch e, kind k (0 pos, 1 vel): rows 6e + 3k .. +2
+//   log-det     [6G, 8G)         row 6G + 2e + k
+//   outage      [8G, 14G)        row 8G + 6e + 3k .. +2
+constexpr int kRowsPerEpoch = 14;
+
+double SolverSigmaOfPrior(const Parameter& p) {
+  return p.def.transform == Transform::kLog ? p.prior->sigma / p.prior->value : p.prior->sigma / p.def.typical;
+}
+
+}  // namespace
+
+const char* ToString(ObjectiveKind k) {
+  switch (k) {
+    case ObjectiveKind::kInnovationLikelihood: return "innovation_likelihood";
+    case ObjectiveKind::kOutagePrediction: return "outage_prediction";
+    case ObjectiveKind::kResidualLeastSquares: return "residual_least_squares";
+  }
+  return "?";
+}
+
+Expected<ObjectiveKind> ObjectiveKindFromString(const std::string& s) {
+  if (s == "innovation_likelihood" || s == "likelihood") return ObjectiveKind::kInnovationLikelihood;
+  if (s == "outage_prediction" || s == "outage") return ObjectiveKind::kOutagePrediction;
+  if (s == "residual_least_squares" || s == "residuals") return ObjectiveKind::kResidualLeastSquares;
+  return Error{ErrorCode::kBadUsage, "objective", 0, s,
+               "unknown objective (likelihood, outage, residuals)"};
+}
+
+Expected<Problem> Problem::Create(std::vector<DriveCase> drives, std::vector<Parameter> params, ObjectiveOptions options) {
+  if (drives.empty()) return Error{ErrorCode::kBadUsage, "identify", 0, "drives", "no drive given"};
+  if (params.empty()) return Error{ErrorCode::kBadUsage, "identify", 0, "parameters", "no parameter to identify"};
+  Problem p;
+  for (const auto& d : drives) {
+    if (d.drive == nullptr) return Error{ErrorCode::kBadUsage, "identify", 0, d.name, "drive not loaded"};
+    std::string why;
+    if (!d.config.IsValid(&why)) return Error{ErrorCode::kBadUsage, d.name, 0, "config", why};
+  }
+  for (size_t i = 0; i < params.size(); ++i) {
+    const Parameter& q = params[i];
+    if (!(q.lower < q.upper) || q.factory < q.lower || q.factory > q.upper) {
+      return Error{ErrorCode::kBadUsage, "identify", 0, q.def.name, "starting value outside [lower, upper]"};
+    }
+    if (q.prior && !(q.prior->sigma > 0 && (q.def.transform == Transform::kLinear || q.prior->value > 0))) {
+      return Error{ErrorCode::kBadUsage, "identify", 0, q.def.name, "prior needs sigma > 0 (and value > 0 for log parameters)"};
+    }
+    if (q.per_drive && drives.size() > 1) {
+      for (size_t d = 0; d < drives.size(); ++d) {
+        p.coords_.push_back({static_cast<int>(i), static_cast<int>(d), q.def.name + "@" + drives[d].name});
+      }
+    } else {
+      p.coords_.push_back({static_cast<int>(i), -1, q.def.name});
+    }
+  }
+  int groups = 0;
+  for (const auto& d : drives) {
+    p.gnss_offset_.push_back(groups);
+    groups += static_cast<int>(d.drive->gnss.size());
+  }
+  p.num_innov_groups_ = groups;
+  int priors = 0;
+  for (const auto& c : p.coords_) priors += params[c.parameter].prior ? 1 : 0;
+  p.num_residuals_ = kRowsPerEpoch * groups + priors;
+  p.drives_ = std::move(drives);
+  p.params_ = std::move(params);
+  p.options_ = options;
+  return p;
+}
+
+std::vector<Problem::ResidualGroup> Problem::ActiveResidualGroups() const {
+  std::vector<ResidualGroup> g;
+  const bool innov = options_.kind != ObjectiveKind::kOutagePrediction;
+  const bool logdet = options_.kind == ObjectiveKind::kInnovationLikelihood;
+  const bool outage = options_.kind != ObjectiveKind::kInnovationLikelihood;
+  const int kinds = options_.use_velocity ? 2 : 1;
+  for (size_t d = 0; d < drives_.size(); ++d) {
+    const int G = static_cast<int>(drives_[d].drive->gnss.size());
+    const int base = kRowsPerEpoch * gnss_offset_[d];
+    for (int e = 0; e < G; ++e) {
+      for (int k = 0; k < kinds; ++k) {
+        if (innov) g.push_back({base + 6 * e + 3 * k, 3, true});
+        if (logdet) g.push_back({base + 6 * G + 2 * e + k, 1, false});
+        if (outage) g.push_back({base + 8 * G + 6 * e + 3 * k, 3, true});
+      }
+    }
+  }
+  for (int r = kRowsPerEpoch * num_innov_groups_; r < num_residuals_; ++r) g.push_back({r, 1, false});
+  return g;
+}
+
+Eigen::VectorXd Problem::StartPoint() const {
+  Eigen::VectorXd u(num_parameters());
+  for (int i = 0; i < num_parameters(); ++i) {
+    const Parameter& q = params_[coords_[i].parameter];
+    const int d = std::max(coords_[i].drive, 0);
+    u[i] = ToSolver(q, GetValue(q.def, drives_[d].config));
+  }
+  return u;
+}
+
+Eigen::VectorXd Problem::LowerBounds() const {
+  Eigen::VectorXd u(num_parameters());
+  for (int i = 0; i < num_parameters(); ++i) u[i] = ToSolver(params_[coords_[i].parameter], params_[coords_[i].parameter].lower);
+  return u;
+}
+
+Eigen::VectorXd Problem::UpperBounds() const {
+  Eigen::VectorXd u(num_parameters());
+  for (int i = 0; i < num_parameters(); ++i) u[i] = ToSolver(params_[coords_[i].parameter], params_[coords_[i].parameter].upper);
+  return u;
+}
+
+double Problem::Value(const Eigen::VectorXd& u, int i) const { return FromSolver(params_[coords_[i].parameter], u[i]); }
+
+replay::ReplayConfig Problem::ConfigAt(const Eigen::VectorXd& u, int d) const {
+  replay::ReplayConfig c = drives_[d].config;
+  for (int i = 0; i < num_parameters(); ++i) {
+    if (coords_[i].drive >= 0 && coords_[i].drive != d) continue;
+    SetValue(params_[coords_[i].parameter].def, Value(u, i), &c);
+  }
+  return c;
+}
+
+void Problem::Rebase(const Eigen::VectorXd& u) {
+  for (size_t d = 0; d < drives_.size(); ++d) drives_[d].config = ConfigAt(u, static_cast<int>(d));
+}
+
+Evaluation Problem::Evaluate(const Eigen::VectorXd& u, bool with_slots) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  Evaluation e;
+  e.ok = true;
+  e.residuals = Eigen::VectorXd::Zero(num_residuals_);
+  if (with_slots) e.slots.assign(2 * static_cast<size_t>(num_innov_groups_), SlotObservation{});
+  const bool innov = options_.kind != ObjectiveKind::kOutagePrediction;
+  const bool logdet = options_.kind == ObjectiveKind::kInnovationLikelihood;
+  const bool outage = options_.kind != ObjectiveKind::kInnovationLikelihood;
+  for (size_t d = 0; d < drives_.size(); ++d) {
+    replay::ReplayConfig cfg = ConfigAt(u, static_cast<int>(d));
+    cfg.record_series = false;
+    auto r = replay::Replay(*drives_[d].drive, cfg, drives_[d].reference);
+    if (!r) {
+      e.ok = false;
+      e.error = drives_[d].name + ": " + r.error().ToString();
+      break;
+    }
+    const int G = static_cast<int>(drives_[d].drive->gnss.size());
+    const int base = kRowsPerEpoch * gnss_offset_[d];
+    for (const replay::InnovationRow& row : r->innovations) {
+      const auto oc = static_cast<filter::UpdateOutcome>(row.outcome);
+      if (oc == filter::UpdateOutcome::kSkipped) continue;
+      // Every observation enters the objective, also those the filter's gate
+      // rejected: otherwise a model that rejects more observations would
+      // score better. Outliers are bounded instead: |L^-1 nu|^2 is capped at
+      // outlier_d2_cap (a truncated Gaussian likelihood).
+      const bool rejected = oc == filter::UpdateOutcome::kRejected;
+      ++(rejected ? e.updates_rejected : e.updates_applied);
+      if (row.epoch < 0 || row.epoch >= G) continue;
+      if (row.kind == 1 && !options_.use_velocity) continue;
+      const double d2 = row.whitened.squaredNorm();
+      const double cap = options_.outlier_d2_cap;
+      const Vec3 w = (cap > 0 && d2 > cap) ? Vec3(row.whitened * std::sqrt(cap / d2)) : row.whitened;
+      if (innov) e.residuals.segment<3>(base + 6 * row.epoch + 3 * row.kind) = w;
+      if (logdet) e.residuals[base + 6 * G + 2 * row.epoch + row.kind] = std::sqrt(std::max(0.0, row.log_det_S + kLogDetOffset));
+      if (with_slots) {
+        SlotObservation& s = e.slots[2 * static_cast<size_t>(gnss_offset_[d] + row.epoch) + row.kind];
+        s.present = true;
+        s.nu = row.nu;
+        s.S = row.S;
+      }
+    }
+    if (outage) {
+      for (const replay::OutageSample& s : r->outage_samples) {
+        if (s.epoch < 0 || s.epoch >= G) continue;
+        e.residuals.segment<3>(base + 8 * G + 6 * s.epoch) = s.position_error_enu_m / options_.outage_position_sigma_m;
+        if (s.has_velocity && options_.use_velocity) {
+          e.residuals.segment<3>(base + 8 * G + 6 * s.epoch + 3) = s.velocity_error_enu_mps / options_.outage_velocity_sigma_mps;
+        }
+      }
+    }
+    e.innovation_objective.push_back(r->innovation_objective);
+    e.outage_ds_rms_m.push_back(r->outage_ds_rms_m);
+    e.outage_ds_max_m.push_back(r->outage_ds_max_m);
+    e.rms_position_innovation_m.push_back(r->rms_position_innovation_m);
+    e.rms_velocity_innovation_mps.push_back(r->rms_velocity_innovation_mps);
+    e.truth_outage_ds_rms_m.push_back(r->truth_outage_ds_rms_m);
+  }
+  int row = kRowsPerEpoch * num_innov_groups_;
+  for (int i = 0; i < num_parameters(); ++i) {
+    const Parameter& q = params_[coords_[i].parameter];
+    if (!q.prior) continue;
+    e.residuals[row++] = (u[i] - ToSolver(q, q.prior->value)) / SolverSigmaOfPrior(q);
+  }
+  e.objective = e.ok ? e.residuals.squaredNorm() : std::numeric_limits<double>::infinity();
+  evaluations_->fetch_add(1);
+  replay_ns_->fetch_add(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());
+  return e;
+}
+
+std::vector<Evaluation> Problem::EvaluateMany(const std::vector<Eigen::VectorXd>& points, bool with_slots) const {
+  std::vector<Evaluation> out(points.size());
+  const int T = std::max(1, std::min<int>(options_.threads, static_cast<int>(points.size())));
+  if (T == 1) {
+    for (size_t i = 0; i < points.size(); ++i) out[i] = Evaluate(points[i], with_slots);
+    return out;
+  }
+  // Static partition; each result depends only on its own point.
+  std::vector<std::thread> workers;
+  workers.reserve(T);
+  for (int w = 0; w < T; ++w) {
+    workers.emplace_back([&, w] {
+      for (size_t i = static_cast<size_t>(w); i < points.size(); i += static_cast<size_t>(T)) {
+        out[i] = Evaluate(points[i], with_slots);
+      }
+    });
+  }
+  for (auto& t : workers) t.join();
+  return out;
+}
+
+Status Problem::Jacobian(const Eigen::VectorXd& u, double step, Eigen::MatrixXd* J, std::vector<Evaluation>* plus,
+                         std::vector<Evaluation>* minus, Eigen::VectorXd* h_out) const {
+  const int n = num_parameters();
+  const Eigen::VectorXd lo = LowerBounds(), hi = UpperBounds();
+  std::vector<Eigen::VectorXd> pts;
+  pts.reserve(2 * static_cast<size_t>(n));
+  Eigen::VectorXd h(n);
+  for (int i = 0; i < n; ++i) {
+    h[i] = step * std::max(1.0, std::abs(u[i]));
+    // Keep both points inside the bounds (symmetric step, shrunk if needed).
+    h[i] = std::max(std::min({h[i], hi[i] - u[i], u[i] - lo[i]}), 1e-3 * h[i]);
+    Eigen::VectorXd a = u, b = u;
+    a[i] += h[i];
+    b[i] -= h[i];
+    pts.push_back(a);
+    pts.push_back(b);
+  }
+  const bool slots = plus != nullptr || minus != nullptr;
+  std::vector<Evaluation> ev = EvaluateMany(pts, slots);
+  J->resize(num_residuals_, n);
+  for (int i = 0; i < n; ++i) {
+    const Evaluation& a = ev[2 * i];
+    const Evaluation& b = ev[2 * i + 1];
+    if (!a.ok || !b.ok) {
+      return Error{ErrorCode::kNumerical, "identify", 0, coords_[i].label,
+                   "replay failed while differentiating: " + (a.ok ? b.error : a.error)};
+    }
+    J->col(i) = (a.residuals - b.residuals) / (2.0 * h[i]);
+  }
+  if (plus != nullptr || minus != nullptr) {
+    if (plus) plus->clear();
+    if (minus) minus->clear();
+    for (int i = 0; i < n; ++i) {
+      if (plus) plus->push_back(std::move(ev[2 * i]));
+      if (minus) minus->push_back(std::move(ev[2 * i + 1]));
+    }
+  }
+  if (h_out) *h_out = h;
+  return {};
+}
+
+Eigen::MatrixXd LikelihoodFisherInformation(const Problem& p, const Evaluation& at, const std::vector<Evaluation>& plus,
+                                            const std::vector<Evaluation>& minus, const Eigen::VectorXd& h) {
+  const int n = p.num_parameters();
+  Eigen::MatrixXd I = Eigen::MatrixXd::Zero(n, n);
+  std::vector<Vec3> dnu(n);
+  std::vector<Mat3> SinvdS(n);
+  for (size_t k = 0; k < at.slots.size(); ++k) {
+    if (!at.slots[k].present) continue;
+    bool all = true;
+    for (int i = 0; i < n && all; ++i) all = plus[i].slots[k].present && minus[i].slots[k].present;
+    if (!all) continue;  // slot gated differently at a perturbed point: left out
+    const Eigen::LLT<Mat3> llt(at.slots[k].S);
+    if (llt.info() != Eigen::Success) continue;
+    for (int i = 0; i < n; ++i) {
+      dnu[i] = (plus[i].slots[k].nu - minus[i].slots[k].nu) / (2.0 * h[i]);
+      SinvdS[i] = llt.solve(Mat3((plus[i].slots[k].S - minus[i].slots[k].S) / (2.0 * h[i])));
+    }
+    for (int i = 0; i < n; ++i) {
+      const Vec3 Sinv_dnu_i = llt.solve(dnu[i]);
+      for (int j = i; j < n; ++j) {
+        const double v = dnu[j].dot(Sinv_dnu_i) + 0.5 * (SinvdS[i] * SinvdS[j]).trace();
+        I(i, j) += v;
+        if (j != i) I(j, i) += v;
+      }
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    const Parameter& q = p.parameters()[p.coordinates()[i].parameter];
+    if (q.prior) I(i, i) += 1.0 / std::pow(SolverSigmaOfPrior(q), 2);
+  }
+  return I;
+}
+
+Eigen::MatrixXd GaussNewtonInformation(const Eigen::MatrixXd& J) { return J.transpose() * J; }
+
+Posterior MakePosterior(const Problem& p, const Eigen::VectorXd& u, const Eigen::MatrixXd& information, double rel_tol) {
+  const int n = p.num_parameters();
+  Posterior post;
+  post.information = 0.5 * (information + information.transpose());
+  // Symmetric eigen-decomposition after Jacobi scaling (parameters of very
+  // different magnitudes must not look rank deficient).
+  Eigen::VectorXd dscale(n);
+  for (int i = 0; i < n; ++i) dscale[i] = post.information(i, i) > 0 ? 1.0 / std::sqrt(post.information(i, i)) : 1.0;
+  const Eigen::MatrixXd A = dscale.asDiagonal() * post.information * dscale.asDiagonal();
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(A);
+  const Eigen::VectorXd ev = es.eigenvalues();
+  const double emax = std::max(ev.maxCoeff(), 0.0);
+  Eigen::VectorXd inv = Eigen::VectorXd::Zero(n);
+  post.rank = 0;
+  post.in_null_space.assign(n, false);
+  double emin_kept = emax;
+  for (int k = 0; k < n; ++k) {
+    const bool zero_diag = emax <= 0;
+    if (!zero_diag && ev[k] > rel_tol * emax) {
+      inv[k] = 1.0 / ev[k];
+      ++post.rank;
+      emin_kept = std::min(emin_kept, ev[k]);
+    } else {
+      // Coordinates carrying most of a null-space vector are undetermined.
+      const Eigen::VectorXd v = es.eigenvectors().col(k);
+      for (int i = 0; i < n; ++i) {
+        if (v[i] * v[i] > 0.1) post.in_null_space[i] = true;
+      }
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    if (post.information(i, i) <= 0) post.in_null_space[i] = true;
+  }
+  post.condition_number = post.rank > 0 ? emax / emin_kept : std::numeric_limits<double>::infinity();
+  const Eigen::MatrixXd Ainv = es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose();
+  post.covariance_u = dscale.asDiagonal() * Ainv * dscale.asDiagonal();
+  post.sigma.resize(n);
+  post.correlation = Eigen::MatrixXd::Identity(n, n);
+  for (int i = 0; i < n; ++i) {
+    const double su = post.in_null_space[i] ? std::numeric_limits<double>::infinity()
+                                            : std::sqrt(std::max(0.0, post.covariance_u(i, i)));
+    post.sigma[i] = su * ValuePerSolverUnit(p.parameters()[p.coordinates()[i].parameter], u[i]);
+  }
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < n; ++j) {
+      const double d = std::sqrt(post.covariance_u(i, i) * post.covariance_u(j, j));
+      post.correlation(i, j) = (i == j) ? 1.0 : (d > 0 ? post.covariance_u(i, j) / d : 0.0);
+    }
+  }
+  return post;
+}
+
+}  // namespace sinsid::ident

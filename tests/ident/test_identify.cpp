@@ -1,0 +1,215 @@
+// Identification on simulated truth: the objective, its derivatives, the
+// Fisher information, the Ceres and NLopt paths, held parameters, determinism.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+
+#include "replay/replay_test_util.hpp"
+#include "sinsid/ident/problem.hpp"
+#include "sinsid/solvers/solvers.hpp"
+#include "sinsid/solvers/workflow.hpp"
+
+namespace sinsid::ident {
+namespace {
+
+constexpr double kTrueGyroZScalePpm = 800.0;
+
+/// 150 s alignment + 3 x 110 s of driving at 100 Hz; gyro z scale factor
+/// error of 800 ppm that the factory calibration (zero) does not know.
+const sim::SimulationResult& Drive() {
+  static const sim::SimulationResult r = [] {
+    nlohmann::json j = test::ShortScenarioJson(11, 3, 100.0);
+    j["imu"]["gyro"]["calibration"] = {{"scale_factor_ppm", {0.0, 0.0, kTrueGyroZScalePpm}}};
+    return test::Simulate(j);
+  }();
+  return r;
+}
+
+DriveCase Case(const replay::ReplayConfig& c) {
+  DriveCase d;
+  d.name = "sim";
+  d.drive = &Drive().drive;
+  d.config = c;
+  return d;
+}
+
+Problem Make(const std::vector<std::string>& names, ObjectiveKind kind, const replay::ReplayConfig& c, int threads = 2) {
+  auto p = BindParameters(names, c);
+  EXPECT_TRUE(p.ok());
+  ObjectiveOptions o;
+  o.kind = kind;
+  o.threads = threads;
+  auto pr = Problem::Create({Case(c)}, *p, o);
+  EXPECT_TRUE(pr.ok()) << (pr.ok() ? "" : pr.error().ToString());
+  return std::move(*pr);
+}
+
+TEST(IdentProblem, LikelihoodResidualsReproduceTheReplayObjective) {
+  replay::ReplayConfig c = test::ConfigFor();
+  c.filter.gnss.action = filter::RobustAction::kNone;  // every update applied, none inflated
+  auto params = BindParameters({"gnss.all.sigma_scale"}, c);
+  ASSERT_TRUE(params.ok());
+  ObjectiveOptions oo;
+  oo.outlier_d2_cap = 0;
+  auto pr = Problem::Create({Case(c)}, *params, oo);
+  ASSERT_TRUE(pr.ok());
+  const Problem& p = *pr;
+  const Evaluation e = p.Evaluate(p.StartPoint());
+  ASSERT_TRUE(e.ok) << e.error;
+  auto r = replay::Replay(Drive().drive, c);
+  ASSERT_TRUE(r.ok());
+  ASSERT_EQ(r->filter_stats.updates_inflated, 0);
+  ASSERT_GT(e.updates_applied, 600);
+  ASSERT_EQ(e.updates_rejected, 0);
+  // sum r^2 = sum (nu' S^-1 nu + ln det S) + C per applied update.
+  const double expected = r->innovation_objective + kLogDetOffset * static_cast<double>(e.updates_applied);
+  EXPECT_NEAR(e.objective, expected, 1e-9 * std::abs(expected));
+  EXPECT_EQ(e.residuals.size(), p.num_residuals());
+}
+
+TEST(IdentProblem, EvaluationsAreBitwiseIndependentOfThreads) {
+  const replay::ReplayConfig c = test::ConfigFor();
+  Problem p1 = Make({"gyro.z.scale_factor_ppm", "gnss.all.sigma_scale"}, ObjectiveKind::kResidualLeastSquares, c, 1);
+  Problem p2 = Make({"gyro.z.scale_factor_ppm", "gnss.all.sigma_scale"}, ObjectiveKind::kResidualLeastSquares, c, 2);
+  Eigen::MatrixXd J1, J2;
+  ASSERT_TRUE(p1.Jacobian(p1.StartPoint(), 1e-3, &J1).ok());
+  ASSERT_TRUE(p2.Jacobian(p2.StartPoint(), 1e-3, &J2).ok());
+  ASSERT_EQ(J1.size(), J2.size());
+  EXPECT_EQ(0, std::memcmp(J1.data(), J2.data(), sizeof(double) * J1.size()));
+  EXPECT_GT(J1.norm(), 0.0);
+}
+
+TEST(IdentProblem, CentralDifferencesAgreeWithForwardDifferences) {
+  const replay::ReplayConfig c = test::ConfigFor();
+  Problem p = Make({"gyro.z.scale_factor_ppm"}, ObjectiveKind::kResidualLeastSquares, c);
+  const Eigen::VectorXd u = p.StartPoint();
+  Eigen::MatrixXd J;
+  ASSERT_TRUE(p.Jacobian(u, 1e-2, &J).ok());  // h = 0.01 solver units = 1 ppm
+  // Forward difference with a 3x larger step: same slope to first order.
+  Eigen::VectorXd u2 = u;
+  u2[0] += 3e-2;
+  const Evaluation a = p.Evaluate(u), b = p.Evaluate(u2);
+  const Eigen::VectorXd fwd = (b.residuals - a.residuals) / 3e-2;
+  EXPECT_LT((fwd - J.col(0)).norm(), 0.05 * J.col(0).norm());
+}
+
+TEST(IdentProblem, FisherInformationMatchesGaussNewtonForADeterministicParameter) {
+  // For a parameter that moves the innovations but hardly S, the likelihood
+  // Fisher information reduces to J'J of the whitened innovations.
+  const replay::ReplayConfig c = test::ConfigFor();
+  Problem lik = Make({"gyro.z.scale_factor_ppm"}, ObjectiveKind::kInnovationLikelihood, c);
+  const Eigen::VectorXd u = lik.StartPoint();
+  const Evaluation at = lik.Evaluate(u, true);
+  std::vector<Evaluation> plus, minus;
+  Eigen::MatrixXd J;
+  Eigen::VectorXd h;
+  ASSERT_TRUE(lik.Jacobian(u, 1e-2, &J, &plus, &minus, &h).ok());
+  const Eigen::MatrixXd I = LikelihoodFisherInformation(lik, at, plus, minus, h);
+  Problem ls = Make({"gyro.z.scale_factor_ppm"}, ObjectiveKind::kResidualLeastSquares, c);
+  Eigen::MatrixXd Jls;
+  ASSERT_TRUE(ls.Jacobian(u, 1e-2, &Jls).ok());
+  const double gn = GaussNewtonInformation(Jls)(0, 0);
+  ASSERT_GT(gn, 0.0);
+  EXPECT_GT(I(0, 0) / gn, 0.7);
+  EXPECT_LT(I(0, 0) / gn, 1.4);
+}
+
+TEST(IdentSolvers, CeresRecoversAScaleFactorWithAnHonestSigma) {
+  const replay::ReplayConfig c = test::ConfigFor();
+  Problem p = Make({"gyro.z.scale_factor_ppm"}, ObjectiveKind::kResidualLeastSquares, c);
+  solvers::CeresOptions o;
+  o.max_iterations = 8;
+  auto r = solvers::SolveWithCeres(p, p.StartPoint(), o);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  EXPECT_LT(r->final_objective, r->initial_objective);
+  const double est = p.Value(r->u, 0);
+  ASSERT_EQ(r->ceres_covariance_u.rows(), 1);
+  const double sigma = std::sqrt(r->ceres_covariance_u(0, 0)) * p.parameters()[0].def.typical;
+  EXPECT_LT(sigma, 200.0);
+  EXPECT_GT(sigma, 1.0);
+  EXPECT_LT(std::abs(est - kTrueGyroZScalePpm), 3.0 * sigma + 20.0) << "estimate " << est << " sigma " << sigma;
+}
+
+TEST(IdentSolvers, NloptFindsTheGnssNoiseScaleAndTheFisherSigmaCoversIt) {
+  replay::ReplayConfig c = test::ConfigFor();
+  c.filter.gnss.sigma_scale = 2.5;  // the drive's GNSS sigmas are the true ones: truth 1
+  Problem p = Make({"gnss.all.sigma_scale"}, ObjectiveKind::kInnovationLikelihood, c);
+  solvers::NloptOptions o;
+  o.algorithm = "LN_BOBYQA";
+  o.max_evaluations = 40;
+  o.xtol_rel = 1e-4;
+  auto r = solvers::SolveWithNlopt(p, p.StartPoint(), o);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  const double est = p.Value(r->u, 0);
+  Problem at = Make({"gnss.all.sigma_scale"}, ObjectiveKind::kInnovationLikelihood, c);
+  at.Rebase(r->u);
+  const Eigen::VectorXd u = at.StartPoint();
+  const Evaluation e = at.Evaluate(u, true);
+  std::vector<Evaluation> plus, minus;
+  Eigen::MatrixXd J;
+  Eigen::VectorXd h;
+  ASSERT_TRUE(at.Jacobian(u, 1e-3, &J, &plus, &minus, &h).ok());
+  const Posterior post = MakePosterior(at, u, LikelihoodFisherInformation(at, e, plus, minus, h));
+  const double sigma = post.sigma[0];
+  EXPECT_GT(sigma, 0.005);
+  EXPECT_LT(sigma, 0.2);
+  EXPECT_LT(std::abs(est - 1.0), 3.0 * sigma + 0.02) << "estimate " << est << " sigma " << sigma;
+  EXPECT_LT(r->final_objective, r->initial_objective);
+  // The trace is monotone in "best".
+  for (size_t i = 1; i < r->trace.size(); ++i) EXPECT_LE(r->trace[i].best, r->trace[i - 1].best);
+}
+
+solvers::IdentifyResult RunWorkflow(int threads, const std::vector<std::string>& names) {
+  replay::ReplayConfig c = test::ConfigFor();
+  c.filter.gnss.sigma_scale = 2.0;
+  auto p = BindParameters(names, c);
+  EXPECT_TRUE(p.ok());
+  // This 8-minute drive has four turns: a scale factor is known to ~150 ppm.
+  for (auto& q : *p) {
+    if (q.def.name == "gyro.z.scale_factor_ppm") q.def.hold_sigma = 300.0;
+  }
+  solvers::IdentifyOptions o;
+  o.objective_options.threads = threads;
+  o.nlopt.max_evaluations = 25;
+  o.ceres.max_iterations = 5;
+  o.max_rounds = 2;
+  auto r = solvers::Identify({Case(c)}, {}, *p, o);
+  EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.error().ToString());
+  return std::move(*r);
+}
+
+TEST(IdentWorkflow, AutoWorkflowUpdatesObservableAndHoldsUnobservableParameters) {
+  // Constant temperature: the thermal coefficient has no information at all.
+  const auto r = RunWorkflow(2, {"gnss.all.sigma_scale", "gyro.z.scale_factor_ppm", "accel.x.bias_thermal_ug_per_degC"});
+  ASSERT_EQ(r.parameters.size(), 3u);
+  EXPECT_TRUE(r.parameters[0].updated) << r.parameters[0].reason;
+  EXPECT_TRUE(r.parameters[1].updated) << r.parameters[1].reason;
+  EXPECT_LT(std::abs(r.parameters[1].estimate - kTrueGyroZScalePpm), 3 * r.parameters[1].sigma + 20);
+  EXPECT_FALSE(r.parameters[2].updated);
+  EXPECT_EQ(r.parameters[2].value, r.parameters[2].factory);
+  EXPECT_NE(r.parameters[2].reason.find("not observable"), std::string::npos) << r.parameters[2].reason;
+  EXPECT_EQ(r.rank, 2);
+  ASSERT_EQ(r.stages.size() % 2, 0u);
+  EXPECT_EQ(r.stages[0].solve.solver, "nlopt");
+  EXPECT_EQ(r.stages[1].solve.solver, "ceres");
+  // The field config carries the estimate; the likelihood improved.
+  EXPECT_NEAR(r.configs[0].calibration.gyro.scale_factor.z() * 1e6, r.parameters[1].value, 1e-9);
+  EXPECT_LT(r.after[0].innovation_objective, r.before[0].innovation_objective);
+}
+
+TEST(IdentWorkflow, OutputsAreBitwiseIdenticalAcrossThreadCounts) {
+  const std::vector<std::string> names = {"gnss.all.sigma_scale", "gyro.z.scale_factor_ppm"};
+  const auto a = RunWorkflow(1, names);
+  const auto b = RunWorkflow(2, names);
+  solvers::IdentifyOptions o;
+  solvers::OutputContext ctx;
+  nlohmann::json qa = solvers::QaJson(a, o, ctx), qb = solvers::QaJson(b, o, ctx);
+  qa.erase("run");
+  qb.erase("run");
+  EXPECT_EQ(qa.dump(), qb.dump());
+  EXPECT_EQ(solvers::CalibrationJson(a, o).dump(), solvers::CalibrationJson(b, o).dump());
+}
+
+}  // namespace
+}  // namespace sinsid::ident

@@ -1,0 +1,8 @@
+# The HTML report, rendered in headless Chromium (skipped without chromium or
+# without `npm ci` in web/).
+find_program(SINSID_PYTHON3_REPORT python3)
+if(SINSID_PYTHON3_REPORT)
+  add_test(NAME report_browser COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/report_browser.sh
+           $<TARGET_FILE:sinsid> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_scratch/report_browser)
+  set_tests_properties(report_browser PROPERTIES LABELS unit SKIP_RETURN_CODE 77 TIMEOUT 120)
+endif()

@@ -1,0 +1,213 @@
+// sinsid identify DRIVE... [--config FILE] [--params LIST] [--solver auto|ceres|nlopt:ALG]
+//                 [--priors FILE] [--param-config FILE] [--holdout DRIVE]... -o DIR [--force]
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <ctime>
+#include <fstream>
+#include <iostream>
+
+#include "commands.hpp"
+#include "sinsid/core/hash.hpp"
+#include "sinsid/ident/parameters.hpp"
+#include "sinsid/io/drive_file.hpp"
+#include "sinsid/sim/simulator.hpp"
+#include "sinsid/solvers/workflow.hpp"
+
+#ifndef SINSID_GIT_HASH
+#define SINSID_GIT_HASH "unknown"
+#endif
+
+namespace sinsid::cli {
+namespace {
+
+// Set by SIGINT: the solvers stop at their next evaluation and the best point
+// so far is written (a second Ctrl-C kills the process as usual).
+std::atomic<bool> g_stop{false};
+extern "C" void OnSigint(int) {
+  g_stop.store(true);
+  std::signal(SIGINT, SIG_DFL);
+}
+
+Expected<nlohmann::json> ReadJson(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return IoError(path, "cannot open");
+  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  if (j.is_discarded()) return BadInput(path, 0, "", "not valid JSON");
+  return j;
+}
+
+Expected<replay::ReferenceTrajectory> LoadTruth(const std::string& path) {
+  auto t = sim::ReadTruth(path);
+  if (!t) return t.error();
+  replay::ReferenceTrajectory ref;
+  const size_t k = std::max<size_t>(1, static_cast<size_t>(t->rate_hz / 100.0));
+  for (size_t i = 0; i < t->records.size(); i += k) {
+    const auto& tr = t->records[i];
+    ref.t_ns.push_back(tr.t_ns);
+    ref.position.push_back({tr.lat_rad, tr.lon_rad, tr.h_m});
+    ref.v_enu_mps.emplace_back(tr.v_enu_mps[0], tr.v_enu_mps[1], tr.v_enu_mps[2]);
+    ref.q_n_b.emplace_back(tr.q_n_b[0], tr.q_n_b[1], tr.q_n_b[2], tr.q_n_b[3]);
+  }
+  return ref;
+}
+
+std::string UtcNow() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+}  // namespace
+
+void Register_identify(CLI::App& app, CommandRegistry& reg) {
+  auto* sub = app.add_subcommand("identify", "Identify SINS error parameters from recorded drives (replay + Ceres/NLopt)");
+  struct Args {
+    std::vector<std::string> drives, truths, holdout;
+    std::string config, params = "gm,biases,scale_factors", solver = "auto", objective = "likelihood", priors,
+                param_config, out, loss = "none";
+    int max_rounds = 2, max_iterations = 10, max_evals = 120, threads = 2, starts = 1;
+    double max_time_s = 1e9;
+    bool force = false, list = false, quiet = false;
+  };
+  auto a = std::make_shared<Args>();
+  sub->add_option("DRIVE", a->drives, "binary drives (.sdrv); parameters are shared across them");
+  sub->add_option("--config", a->config, "starting replay config (factory calibration and filter model); "
+                                         "a calibration.json of an earlier run also works");
+  sub->add_option("--params", a->params, "comma-separated parameter names or groups (gm, stochastic, biases, "
+                                         "scale_factors, misalignments); NAME:per_drive for one value per drive")
+      ->capture_default_str();
+  sub->add_option("--solver", a->solver, "auto (NLopt for stochastic, Ceres for deterministic), ceres, or nlopt:ALGORITHM")
+      ->capture_default_str();
+  sub->add_option("--objective", a->objective, "objective of the single-solver modes: likelihood, outage, residuals")
+      ->capture_default_str();
+  sub->add_option("--priors", a->priors, "noise-priors.json of `sinsid allan` (priors of matching parameters)");
+  sub->add_option("--param-config", a->param_config, "JSON with bounds/priors/per_drive per parameter name");
+  sub->add_option("--holdout", a->holdout, "cross-validation drive: scored before/after, never fitted (repeatable)");
+  sub->add_option("--truth", a->truths, "simulator truth of each DRIVE in order (adds INS-minus-truth scores)");
+  sub->add_option("--max-rounds", a->max_rounds, "auto: alternations of the two stages")->capture_default_str();
+  sub->add_option("--max-iterations", a->max_iterations, "Ceres iterations per stage")->capture_default_str();
+  sub->add_option("--max-evals", a->max_evals, "NLopt evaluations per start")->capture_default_str();
+  sub->add_option("--starts", a->starts, "NLopt multi-start count")->capture_default_str();
+  sub->add_option("--max-time", a->max_time_s, "time budget per solver stage (s)");
+  sub->add_option("--loss", a->loss, "Ceres robust loss: none, huber, cauchy")->capture_default_str();
+  sub->add_option("--threads", a->threads, "parallel replays (results do not depend on it)")->capture_default_str();
+  sub->add_option("-o,--output", a->out, "output folder (calibration.json, qa.json, trace.csv)");
+  sub->add_flag("--force", a->force, "replace existing output files");
+  sub->add_flag("--list-params", a->list, "list every parameter name with its unit and exit");
+  sub->add_flag("-q,--quiet", a->quiet, "no progress on stderr");
+  sub->callback([&reg, a] {
+    reg.action = [a]() -> int {
+      if (a->list) {
+        for (const auto& d : ident::AllParameterDefs()) {
+          std::printf("%-44s %-12s %s\n", d.name.c_str(), d.unit.c_str(), d.description.c_str());
+        }
+        return 0;
+      }
+      if (a->drives.empty()) return Fail(Error{ErrorCode::kBadUsage, "identify", 0, "DRIVE", "at least one drive is required"});
+      if (a->out.empty()) return Fail(Error{ErrorCode::kBadUsage, "identify", 0, "--output", "output folder is required"});
+      if (!a->truths.empty() && a->truths.size() != a->drives.size()) {
+        return Fail(Error{ErrorCode::kBadUsage, "identify", 0, "--truth", "give one truth file per DRIVE, in order"});
+      }
+      const std::string started = UtcNow();
+      replay::ReplayConfig cfg;
+      solvers::OutputContext ctx;
+      ctx.tool_version = SINSID_VERSION;
+      ctx.git_hash = SINSID_GIT_HASH;
+      ctx.started_utc = started;
+      if (!a->config.empty()) {
+        auto j = ReadJson(a->config);
+        if (!j) return Fail(j.error());
+        auto c = replay::ReplayConfigFromJson(*j, a->config);
+        if (!c) return Fail(c.error());
+        cfg = *c;
+      }
+      ctx.config_sha256 = Sha256Hex(replay::ToJson(cfg).dump());
+      auto names = ident::ExpandParameterList(a->params);
+      if (!names) return Fail(names.error());
+      auto params = ident::BindParameters(*names, cfg);
+      if (!params) return Fail(params.error());
+      for (const std::string* f : {&a->priors, &a->param_config}) {
+        if (f->empty()) continue;
+        auto j = ReadJson(*f);
+        if (!j) return Fail(j.error());
+        if (Status s = ident::ApplyParameterOverrides(*j, *f, &*params); !s) return Fail(s.error());
+        auto sha = Sha256File(*f);
+        if (sha) ctx.inputs.emplace_back(*f, *sha);
+      }
+      // Load drives (zero-copy) and truths; they outlive the problem.
+      std::vector<io::Drive> loaded;
+      std::vector<replay::ReferenceTrajectory> refs(a->truths.size());
+      loaded.reserve(a->drives.size() + a->holdout.size());
+      std::vector<ident::DriveCase> cases, holdout;
+      for (size_t i = 0; i < a->drives.size() + a->holdout.size(); ++i) {
+        const bool held = i >= a->drives.size();
+        const std::string& path = held ? a->holdout[i - a->drives.size()] : a->drives[i];
+        auto d = io::ReadDriveFile(path);
+        if (!d) return Fail(d.error());
+        loaded.push_back(std::move(*d));
+        auto sha = Sha256File(path);
+        if (!sha) return Fail(sha.error());
+        ctx.inputs.emplace_back(path, *sha);
+      }
+      for (size_t i = 0; i < a->truths.size(); ++i) {
+        auto r = LoadTruth(a->truths[i]);
+        if (!r) return Fail(r.error());
+        refs[i] = std::move(*r);
+      }
+      for (size_t i = 0; i < loaded.size(); ++i) {
+        const bool held = i >= a->drives.size();
+        ident::DriveCase c;
+        c.name = held ? a->holdout[i - a->drives.size()] : a->drives[i];
+        c.drive = &loaded[i];
+        c.config = cfg;
+        c.reference = (!held && i < refs.size()) ? &refs[i] : nullptr;
+        (held ? holdout : cases).push_back(std::move(c));
+      }
+      solvers::IdentifyOptions o;
+      o.solver = a->solver;
+      auto kind = ident::ObjectiveKindFromString(a->objective);
+      if (!kind) return Fail(kind.error());
+      o.objective = *kind;
+      o.max_rounds = a->max_rounds;
+      o.objective_options.threads = std::max(1, a->threads);
+      o.ceres.max_iterations = a->max_iterations;
+      o.ceres.max_time_s = a->max_time_s;
+      o.ceres.loss = a->loss;
+      o.nlopt.max_evaluations = a->max_evals;
+      o.nlopt.max_time_s = a->max_time_s;
+      o.nlopt.starts = a->starts;
+      o.stop = &g_stop;
+      const auto t0 = std::chrono::steady_clock::now();
+      if (!a->quiet) {
+        o.progress = [t0](const std::string& stage, const solvers::TraceEntry& t) {
+          const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+          std::fprintf(stderr, "identify %-20s it %4d  objective %.6g  best %.6g  evals %5lld  %7.1f s\n", stage.c_str(),
+                       t.iteration, t.objective, t.best, static_cast<long long>(t.evaluations), el);
+        };
+      }
+      std::signal(SIGINT, OnSigint);
+      auto r = solvers::Identify(cases, holdout, *params, o);
+      std::signal(SIGINT, SIG_DFL);
+      if (!r) return Fail(r.error());
+      if (Status s = solvers::WriteIdentifyOutputs(*r, o, ctx, a->out, a->force); !s) return Fail(s.error());
+      int updated = 0;
+      for (const auto& p : r->parameters) updated += p.updated ? 1 : 0;
+      std::fprintf(stderr, "identify: %d of %zu parameters updated, %lld replays, %.1f s%s -> %s\n", updated,
+                   r->parameters.size(), static_cast<long long>(r->evaluations), r->wall_s,
+                   r->interrupted ? " (interrupted: best so far written)" : "", a->out.c_str());
+      if (!r->before.empty() && !r->after.empty()) {
+        std::fprintf(stderr, "identify: outage dS rms %.2f m -> %.2f m, innovation objective %.6g -> %.6g (drive 1)\n",
+                     r->before[0].outage_ds_rms_m, r->after[0].outage_ds_rms_m, r->before[0].innovation_objective,
+                     r->after[0].innovation_objective);
+      }
+      return r->interrupted ? 130 : 0;
+    };
+  });
+}
+
+}  // namespace sinsid::cli
