@@ -194,7 +194,8 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
     Eigen::MatrixXd J;
     std::vector<ident::Evaluation> plus, minus;
     Eigen::VectorXd h;
-    if (Status s = full->Jacobian(u, o.ceres.jacobian_step, &J, &plus, &minus, &h); !s) return s.error();
+    full->FreezeGate(at);  // derivatives of the smooth model: gate decisions held fixed
+    if (Status s = full->Jacobian(u, o.posterior_step, &J, &plus, &minus, &h); !s) return s.error();
     const Eigen::MatrixXd info = ident::LikelihoodFisherInformation(*full, at, plus, minus, h);
     post = ident::MakePosterior(*full, u, info);
   } else {  // interrupted: write the best point so far, every parameter held

@@ -272,7 +272,18 @@ UpdateReport EskfT<N>::Update3(UpdateKind kind, TimeNs t_ns, const Vec3& nu, con
   rep.d2 = nu.dot(llt.solve(nu));
   double lambda = 1.0;
   int& run = rejected_run_[static_cast<int>(kind)];
-  if (action != RobustAction::kNone && rep.d2 > chi2_threshold) {
+  const int forced = forced_[static_cast<int>(kind)];
+  forced_[static_cast<int>(kind)] = -1;
+  if (forced >= 0) {
+    // Frozen gate (ForceNextGate): the decision is given, lambda stays continuous.
+    const auto f = static_cast<UpdateOutcome>(forced);
+    if (f == UpdateOutcome::kRejected || f == UpdateOutcome::kSkipped) {
+      rep.outcome = f;
+      ++(f == UpdateOutcome::kRejected ? stats_.updates_rejected : stats_.updates_skipped);
+      return rep;
+    }
+    if (f == UpdateOutcome::kInflated) lambda = std::max(1.0, rep.d2 / chi2_threshold);
+  } else if (action != RobustAction::kNone && rep.d2 > chi2_threshold) {
     const int max_run = cfg_.gnss.max_consecutive_rejections;
     const bool recover = action == RobustAction::kReject && kind != UpdateKind::kGeneric && max_run > 0 && run >= max_run;
     if (recover) {

@@ -130,7 +130,20 @@ replay::ReplayConfig Problem::ConfigAt(const Eigen::VectorXd& u, int d) const {
     if (coords_[i].drive >= 0 && coords_[i].drive != d) continue;
     SetValue(params_[coords_[i].parameter].def, Value(u, i), &c);
   }
+  if (static_cast<size_t>(d) < frozen_.size()) c.forced_gate = frozen_[d];
   return c;
+}
+
+void Problem::FreezeGate(const Evaluation& at) {
+  frozen_.clear();
+  for (size_t d = 0; d < drives_.size(); ++d) {
+    const size_t G = drives_[d].drive->gnss.size();
+    auto v = std::make_shared<std::vector<int8_t>>(2 * G, int8_t{-1});
+    for (size_t k = 0; k < 2 * G && !at.slots.empty(); ++k) {
+      (*v)[k] = at.slots[2 * static_cast<size_t>(gnss_offset_[d]) + k].outcome;
+    }
+    frozen_.push_back(std::move(v));
+  }
 }
 
 void Problem::Rebase(const Eigen::VectorXd& u) {
@@ -176,6 +189,7 @@ Evaluation Problem::Evaluate(const Eigen::VectorXd& u, bool with_slots) const {
       if (with_slots) {
         SlotObservation& s = e.slots[2 * static_cast<size_t>(gnss_offset_[d] + row.epoch) + row.kind];
         s.present = true;
+        s.outcome = static_cast<int8_t>(row.outcome);
         s.nu = row.nu;
         s.S = row.S;
       }
@@ -277,7 +291,8 @@ Eigen::MatrixXd LikelihoodFisherInformation(const Problem& p, const Evaluation& 
   std::vector<Vec3> dnu(n);
   std::vector<Mat3> SinvdS(n);
   for (size_t k = 0; k < at.slots.size(); ++k) {
-    if (!at.slots[k].present) continue;
+    // Applied updates only: a rejected (capped) observation carries no information.
+    if (!at.slots[k].present || at.slots[k].outcome == static_cast<int8_t>(filter::UpdateOutcome::kRejected)) continue;
     bool all = true;
     for (int i = 0; i < n && all; ++i) all = plus[i].slots[k].present && minus[i].slots[k].present;
     if (!all) continue;  // slot gated differently at a perturbed point: left out

@@ -308,6 +308,9 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
         }
         continue;
       }
+      if (c.forced_gate && 2 * static_cast<size_t>(epoch) + 1 < c.forced_gate->size()) {
+        kf.ForceNextGate((*c.forced_gate)[2 * epoch], (*c.forced_gate)[2 * epoch + 1]);
+      }
       const filter::GnssUpdateReport rep = kf.UpdateGnss(fix, &nav);
       log_update(rep.position, 0, epoch);
       log_update(rep.velocity, 1, epoch);

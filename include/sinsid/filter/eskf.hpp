@@ -122,6 +122,15 @@ class EskfT {
   UpdateReport UpdateGeneric(const Vec3& innovation, const Mat3N& H, const Mat3& R,
                              RobustAction action, double chi2_threshold, ins::NavState* nav);
 
+  /// Freeze the robust gate for the next position / velocity update: the
+  /// given UpdateOutcome (as int; -1 = decide as usual) replaces the chi-square
+  /// decision (kInflated uses lambda = max(1, d2 / threshold)). Used to
+  /// differentiate the replay with the discrete gate decisions held fixed.
+  void ForceNextGate(int position_outcome, int velocity_outcome) {
+    forced_[static_cast<int>(UpdateKind::kGnssPosition)] = position_outcome;
+    forced_[static_cast<int>(UpdateKind::kGnssVelocity)] = velocity_outcome;
+  }
+
   [[nodiscard]] const MatN& P() const { return P_; }
   [[nodiscard]] const SensorErrors& sensor_errors() const { return sensor_; }
   [[nodiscard]] const ImuCorrector& corrector() const { return corrector_; }
@@ -163,6 +172,7 @@ class EskfT {
   Vec3 omega_last_b_ = Vec3::Zero();
   TimeNs t_last_ns_ = 0;
   int rejected_run_[3] = {0, 0, 0};  ///< consecutive rejections per UpdateKind
+  int forced_[3] = {-1, -1, -1};     ///< ForceNextGate, consumed by the next update of the kind
   RtsRecorderT<N>* recorder_ = nullptr;
 };
 

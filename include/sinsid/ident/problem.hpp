@@ -70,6 +70,7 @@ struct ObjectiveOptions {
 /// Per-slot observation data of one evaluation (for the Fisher information).
 struct SlotObservation {
   bool present = false;
+  int8_t outcome = -1;  ///< filter::UpdateOutcome of the update (-1: none)
   Vec3 nu = Vec3::Zero();
   Mat3 S = Mat3::Identity();
 };
@@ -141,6 +142,12 @@ class Problem {
   Status Jacobian(const Eigen::VectorXd& u, double step, Eigen::MatrixXd* J, std::vector<Evaluation>* plus = nullptr,
                   std::vector<Evaluation>* minus = nullptr, Eigen::VectorXd* h_out = nullptr) const;
 
+  /// Freeze the filter's gate decisions at those of `at` (an evaluation with
+  /// slots) for every later evaluation, so derivatives see the smooth model;
+  /// Unfreeze() restores normal gating.
+  void FreezeGate(const Evaluation& at);
+  void Unfreeze() { frozen_.clear(); }
+
   /// Counters (atomic: shared by solver threads).
   int64_t evaluations() const { return evaluations_->load(); }
   double replay_seconds() const { return static_cast<double>(replay_ns_->load()) * 1e-9; }
@@ -152,6 +159,7 @@ class Problem {
   ObjectiveOptions options_;
   std::vector<Coordinate> coords_;
   std::vector<int> gnss_offset_;  ///< first innovation-slot group of each drive
+  std::vector<std::shared_ptr<const std::vector<int8_t>>> frozen_;  ///< per drive, FreezeGate
   int num_innov_groups_ = 0;      ///< sum of GNSS epochs over drives
   int num_residuals_ = 0;
   std::shared_ptr<std::atomic<int64_t>> evaluations_ = std::make_shared<std::atomic<int64_t>>(0);

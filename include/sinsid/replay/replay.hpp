@@ -6,6 +6,7 @@
 //
 // Replay() is a pure function of (drive, config): no global state, safe to call
 // concurrently on distinct or shared (const) drives from several threads.
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -57,6 +58,10 @@ struct ReplayConfig {
   /// when lever_arm_override is set (JSON gnss_lever_arm_b_m).
   bool lever_arm_override = false;
   Vec3 lever_arm_b_m = Vec3::Zero();
+  /// Frozen robust-gate decisions (not JSON): element 2 e + k (k 0 position,
+  /// 1 velocity) is the filter::UpdateOutcome forced on GNSS epoch e, -1 =
+  /// decide as usual. Identification differentiates with the gate frozen.
+  std::shared_ptr<const std::vector<int8_t>> forced_gate;
 
   bool IsValid(std::string* why) const;
 };

@@ -36,6 +36,10 @@ struct IdentifyOptions {
   /// Outages programmed only to score before/after (when the configs have none).
   double qa_outage_every_period_s = 300.0, qa_outage_every_length_s = 60.0;
   double hold_prior_ratio = 0.7;
+  /// Central-difference step (solver units) of the posterior's Fisher
+  /// information: larger than the solvers' step, because a gate decision that
+  /// flips between u - h and u + h puts a jump / 2h into dS/du and dnu/du.
+  double posterior_step = 1e-2;
   const std::atomic<bool>* stop = nullptr;
   ProgressFn progress;
 };

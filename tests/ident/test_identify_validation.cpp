@@ -1,0 +1,69 @@
+// Monte-Carlo honesty of the posterior (issue #4, section 5): over 20 seeded
+// simulated drives, the normalized errors (estimate - truth) / sigma of every
+// updated parameter have an RMS in [0.7, 1.4] and fewer than 5 % exceed 3.
+// Parameters: the GNSS noise scale (stochastic, truth 1: the drive's sigmas
+// are the simulated ones) and a gyro z scale factor (deterministic, truth
+// 800 ppm, unknown to the factory calibration). Label "validation".
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "replay/replay_test_util.hpp"
+#include "sinsid/solvers/workflow.hpp"
+
+namespace sinsid::ident {
+namespace {
+
+TEST(IdentifyValidation, PosteriorSigmaIsHonestOverTwentySeeds) {
+  constexpr int kSeeds = 20;
+  const double truth[2] = {1.0, 800.0};
+  std::vector<double> z[2];
+  int held = 0;
+  for (int seed = 1; seed <= kSeeds; ++seed) {
+    nlohmann::json j = test::ShortScenarioJson(100 + seed, 3, 100.0);
+    j["imu"]["gyro"]["calibration"] = {{"scale_factor_ppm", {0.0, 0.0, truth[1]}}};
+    const sim::SimulationResult sim = test::Simulate(j);
+    replay::ReplayConfig c = test::ConfigFor();
+    c.filter.gnss.sigma_scale = 1.6;  // start away from the truth
+    auto p = BindParameters({"gnss.all.sigma_scale", "gyro.z.scale_factor_ppm"}, c);
+    ASSERT_TRUE(p.ok());
+    (*p)[1].def.hold_sigma = 1000.0;  // judge every estimate here, held or not
+    DriveCase dc{"seed" + std::to_string(seed), &sim.drive, c, nullptr};
+    solvers::IdentifyOptions o;
+    o.max_rounds = 2;
+    o.nlopt.max_evaluations = 30;
+    o.nlopt.xtol_rel = 1e-4;
+    o.ceres.max_iterations = 6;
+    auto r = solvers::Identify({dc}, {}, *p, o);
+    ASSERT_TRUE(r.ok()) << r.error().ToString();
+    for (int i = 0; i < 2; ++i) {
+      const auto& q = r->parameters[i];
+      if (!q.updated) {
+        ++held;
+        continue;
+      }
+      z[i].push_back((q.estimate - truth[i]) / q.sigma);
+      std::printf("seed %2d %-24s estimate %10.4f sigma %8.4f z %+6.2f\n", seed, q.name.c_str(), q.estimate, q.sigma,
+                  z[i].back());
+    }
+  }
+  EXPECT_EQ(held, 0);
+  for (int i = 0; i < 2; ++i) {
+    ASSERT_GE(z[i].size(), 18u);
+    double s2 = 0;
+    int big = 0;
+    for (double v : z[i]) {
+      s2 += v * v;
+      big += std::abs(v) > 3.0 ? 1 : 0;
+    }
+    const double rms = std::sqrt(s2 / static_cast<double>(z[i].size()));
+    std::printf("parameter %d: normalized-error RMS %.3f, |z| > 3: %d of %zu\n", i, rms, big, z[i].size());
+    EXPECT_GT(rms, 0.7);
+    EXPECT_LT(rms, 1.4);
+    EXPECT_LT(static_cast<double>(big), 0.05 * static_cast<double>(z[i].size()));  // fewer than 5 %
+  }
+}
+
+}  // namespace
+}  // namespace sinsid::ident
