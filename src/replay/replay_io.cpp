@@ -75,10 +75,22 @@ Expected<ReplayConfig> ReplayConfigFromJson(const nlohmann::json& j, const std::
     }
     // "identification" (written by sinsid identify) records where the values
     // came from; it does not change the replay.
+    auto only = [&](const nlohmann::json& o, const std::string& path) -> Status {
+      if (!o.is_object()) return KeyError(where, path, "expected an object {start_s|period_s, length_s}");
+      for (const auto& [k, v] : o.items()) {
+        if (k != "start_s" && k != "length_s" && k != "period_s") return KeyError(where, path + "." + k, "unknown key");
+      }
+      return {};
+    };
     if (j.contains("outages")) {
-      for (const auto& o : j["outages"]) c.outages.push_back({o.at("start_s").get<double>(), o.at("length_s").get<double>()});
+      for (size_t i = 0; i < j["outages"].size(); ++i) {
+        const auto& o = j["outages"][i];
+        if (Status s = only(o, "outages[" + std::to_string(i) + "]"); !s) return s.error();
+        c.outages.push_back({o.at("start_s").get<double>(), o.at("length_s").get<double>()});
+      }
     }
     if (j.contains("outage_every")) {
+      if (Status s = only(j["outage_every"], "outage_every"); !s) return s.error();
       c.outage_every_period_s = j["outage_every"].at("period_s").get<double>();
       c.outage_every_length_s = j["outage_every"].at("length_s").get<double>();
     }

@@ -135,6 +135,12 @@ bool PrimaryProcessingConfig::IsValid(std::string* why) const {
   if (stuck.min_samples < 2) return Fail(why, "stuck.min_samples", "must be >= 2");
   if (!(stuck.gyro_tolerance_radps >= 0.0)) return Fail(why, "stuck.gyro_tolerance_deg_per_s", "must be >= 0");
   if (!(stuck.accel_tolerance_mps2 >= 0.0)) return Fail(why, "stuck.accel_tolerance_mps2", "must be >= 0");
+  if (!(stuck.false_alarm_probability > 0.0 && stuck.false_alarm_probability <= 1.0))
+    return Fail(why, "stuck.false_alarm_probability", "must be in (0, 1]");
+  if (!(stuck.run_length_window_runs >= 1.0 && stuck.run_length_window_runs <= 1e9))
+    return Fail(why, "stuck.run_length_window_runs", "must be in [1, 1e9]");
+  if (!(stuck.run_length_tail_factor >= 1.0 && stuck.run_length_tail_factor <= 1e3))
+    return Fail(why, "stuck.run_length_tail_factor", "must be in [1, 1000]");
   if (!(dropout.gap_factor > 1.0)) return Fail(why, "dropout.gap_factor", "must be > 1");
   if (!(saturation.gyro_limit_radps >= 0.0)) return Fail(why, "saturation.gyro_limit_deg_per_s", "must be >= 0");
   if (!(saturation.accel_limit_mps2 >= 0.0)) return Fail(why, "saturation.accel_limit_g", "must be >= 0");
@@ -142,6 +148,8 @@ bool PrimaryProcessingConfig::IsValid(std::string* why) const {
     return Fail(why, "saturation.relative_margin", "must be in [0, 0.5)");
   if (!(step.cusum_drift_sigma >= 0.0)) return Fail(why, "step.cusum_drift_sigma", "must be >= 0");
   if (!(step.cusum_threshold_sigma > 0.0)) return Fail(why, "step.cusum_threshold_sigma", "must be > 0");
+  if (!(step.merge_window_s >= 0.0 && step.merge_window_s <= 3600.0))
+    return Fail(why, "step.merge_window_s", "must be in [0, 3600]");
   if (gof.window_samples < 16 || gof.window_samples > (1 << 24))
     return Fail(why, "goodness_of_fit.window_samples", "must be in [16, 2^24]");
   if (gof.bins < 2 || gof.bins > kMaxGofBins) return Fail(why, "goodness_of_fit.bins", "must be in [2, 64]");
@@ -202,6 +210,9 @@ Expected<PrimaryProcessingConfig> PrimaryProcessingConfigFromJson(const json& j,
   run("stuck", [&](Section& s) {
     s.Bool("enabled", &c.stuck.enabled);
     s.Integer("min_samples", &c.stuck.min_samples);
+    s.Number("false_alarm_probability", &c.stuck.false_alarm_probability);
+    s.Number("run_length_window_runs", &c.stuck.run_length_window_runs);
+    s.Number("run_length_tail_factor", &c.stuck.run_length_tail_factor);
     s.Number("gyro_tolerance_deg_per_s", &c.stuck.gyro_tolerance_radps, kDegToRad);
     s.Number("accel_tolerance_mps2", &c.stuck.accel_tolerance_mps2);
     s.Enum("action", kCounteractions, &c.stuck.action);
@@ -222,6 +233,7 @@ Expected<PrimaryProcessingConfig> PrimaryProcessingConfigFromJson(const json& j,
     s.Bool("enabled", &c.step.enabled);
     s.Number("cusum_drift_sigma", &c.step.cusum_drift_sigma);
     s.Number("cusum_threshold_sigma", &c.step.cusum_threshold_sigma);
+    s.Number("merge_window_s", &c.step.merge_window_s);
   });
   run("goodness_of_fit", [&](Section& s) {
     s.Bool("enabled", &c.gof.enabled);
@@ -277,6 +289,9 @@ json ToJson(const PrimaryProcessingConfig& c) {
                 {"action", NameOf(kCounteractions, c.spike.action)}};
   j["stuck"] = {{"enabled", c.stuck.enabled},
                 {"min_samples", c.stuck.min_samples},
+                {"false_alarm_probability", c.stuck.false_alarm_probability},
+                {"run_length_window_runs", c.stuck.run_length_window_runs},
+                {"run_length_tail_factor", c.stuck.run_length_tail_factor},
                 {"gyro_tolerance_deg_per_s", c.stuck.gyro_tolerance_radps / kDegToRad},
                 {"accel_tolerance_mps2", c.stuck.accel_tolerance_mps2},
                 {"action", NameOf(kCounteractions, c.stuck.action)}};
@@ -290,7 +305,8 @@ json ToJson(const PrimaryProcessingConfig& c) {
                      {"action", NameOf(kCounteractions, c.saturation.action)}};
   j["step"] = {{"enabled", c.step.enabled},
                {"cusum_drift_sigma", c.step.cusum_drift_sigma},
-               {"cusum_threshold_sigma", c.step.cusum_threshold_sigma}};
+               {"cusum_threshold_sigma", c.step.cusum_threshold_sigma},
+               {"merge_window_s", c.step.merge_window_s}};
   j["goodness_of_fit"] = {{"enabled", c.gof.enabled},
                           {"window_samples", c.gof.window_samples},
                           {"bins", c.gof.bins},

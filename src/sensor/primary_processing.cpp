@@ -210,6 +210,11 @@ void PrimaryProcessor::Init() {
   }
   fast_min_accepted_ = std::max<int64_t>(n_ewma, c.predictor.warmup_samples);
   stuck_min_run_ = c.stuck.enabled ? c.stuck.min_samples : kNever;
+  stuck_log_pfa_ = std::log(c.stuck.false_alarm_probability);
+  run_w_ = 1.0 / c.stuck.run_length_window_runs;
+  step_merge_samples_ = static_cast<int64_t>(std::llround(c.step.merge_window_s * stream_.raw_rate_hz));
+  for (int ch = 0; ch < kNumChannels; ++ch)
+    u_nominal_[static_cast<size_t>(ch)] = (ch < 3 ? gyro_inc : accel_inc) ? stream_.raw_rate_hz : 1.0;
   spike_z2_fast_ = c.spike.enabled ? spike_z2_ : kInf;
   cusum_h_fast_ = c.step.enabled ? c.step.cusum_threshold_sigma : kInf;
   gof_window_fast_ = c.gof.enabled ? static_cast<uint32_t>(c.gof.window_samples) : std::numeric_limits<uint32_t>::max();
@@ -225,6 +230,7 @@ void PrimaryProcessor::Reset() {
   gof_window_start_ = true;
   fast_clean_ = false;
   stuck_restart_lazy_ = false;
+  quantum_search_ = true;
   inv_dt_ns_ = 0;
   inv_dt_ = 0.0;
   u_scale_dt_ns_ = 0;
@@ -380,6 +386,15 @@ double PrimaryProcessor::FilterChannel(
     f.stuck_run[cu] = 1;
     f.stuck_start_index[cu] = index;
     f.stuck_start_t_ns[cu] = t_ns;
+    f.stuck_need[cu] = stuck_min_run_;
+    f.stuck_evaluated[cu] = false;
+    f.quantum[cu] = f.q_search[cu] = kInf;
+    f.q_cand[cu] = 0.0;
+    f.q_cand_n[cu] = f.q_misses[cu] = 0;
+    f.var_floor[cu] = var_floor_[cu];
+    f.run_excess[cu] = 0.0;
+    f.run_deficit[cu] = 1.0;
+    f.step_event[cu] = f.step_until[cu] = -1;
     f.snap_level[cu] = u;
     f.snap_slope[cu] = 0.0;
     f.snap_var[cu] = 0.0;
@@ -429,22 +444,37 @@ double PrimaryProcessor::FilterChannel(
     stat = std::fabs(u);
     thr = sat_limit_[static_cast<size_t>(c)];
   }
+  const bool warm = f.n_accepted[cu] >= cfg.predictor.warmup_samples;
   bool run_restarted = false;
+  double step = 0.0;  // |y - y_ref| when the run restarted: a quantum candidate if the sample is accepted
   if (finite && !invalid) {
-    if (std::fabs(y - f.stuck_ref[cu]) <= stuck_tol_[static_cast<size_t>(c)]) {
+    const double dy = std::fabs(y - f.stuck_ref[cu]);
+    if (dy <= stuck_tol_[cu]) {
       ++f.stuck_run[cu];
     } else {
+      step = dy;
+      EndRun(cu, f.stuck_run[cu]);
       f.stuck_ref[cu] = y;
       f.stuck_run[cu] = 1;
       f.stuck_start_index[cu] = index;
       f.stuck_start_t_ns[cu] = t_ns;
+      f.stuck_need[cu] = stuck_min_run_;
+      f.stuck_evaluated[cu] = false;
       run_restarted = true;
     }
-    if (fault < 0 && cfg.stuck.enabled && f.stuck_run[cu] >= cfg.stuck.min_samples) {
+    if (fault < 0 && cfg.stuck.enabled && f.stuck_run[cu] >= f.stuck_need[cu]) {
+      // The run reached min_samples: evaluate once (warm, i.e. with a noise
+      // scale) how long it must last to be implausible (PP §5.6).
+      if (!f.stuck_evaluated[cu] && warm) {
+        f.stuck_need[cu] = StuckRunNeeded(c);
+        f.stuck_evaluated[cu] = true;
+      }
+    }
+    if (fault < 0 && cfg.stuck.enabled && f.stuck_evaluated[cu] && f.stuck_run[cu] >= f.stuck_need[cu]) {
       fault = static_cast<int8_t>(FaultType::kStuck);
       stat = static_cast<double>(f.stuck_run[cu]);
-      thr = cfg.stuck.min_samples;
-      if (f.stuck_run[cu] == cfg.stuck.min_samples) {
+      thr = static_cast<double>(f.stuck_need[cu]);
+      if (f.stuck_run[cu] == f.stuck_need[cu]) {
         // Detection: rewind the predictor to the start of the run and coast
         // from there, so the replacement does not follow the stuck value.
         f.level[cu] = f.snap_level[cu];
@@ -461,11 +491,13 @@ double PrimaryProcessor::FilterChannel(
 
   const double e = finite ? u - p : 0.0;
   double z = e * f.inv_scale[cu];
-  const bool warm = f.n_accepted[cu] >= cfg.predictor.warmup_samples;
   bool reset = false;
   if (fault < 0 && !gap && warm && cfg.spike.enabled) {
     if (z * z > spike_z2_) {  // PP eq. (3.3)
-      if (++f.outlier_run[cu] > cfg.spike.max_length_samples) {
+      if (index <= f.step_until[cu] && cfg.step.enabled) {
+        reset = true;  // still in the transient of a step: restart at once (PP §5.5)
+        stat = z * z;
+      } else if (++f.outlier_run[cu] > cfg.spike.max_length_samples) {
         reset = true;
         stat = z * z;
       } else {
@@ -509,7 +541,9 @@ double PrimaryProcessor::FilterChannel(
     // Persistent outliers: a level change larger than the spike threshold.
     // The open spike episode is re-classified as a step; the predictor
     // restarts at the new level and this sample is accepted (PP §5.5).
-    if (f.open_type[cu] == static_cast<int8_t>(FaultType::kSpike)) {
+    if (f.open_type[cu] != static_cast<int8_t>(FaultType::kSpike) && ContinueStep(cu, index)) {
+      // Same episode as the last step (PP §5.5): nothing new in the log.
+    } else if (f.open_type[cu] == static_cast<int8_t>(FaultType::kSpike)) {
       const auto spike = static_cast<size_t>(FaultType::kSpike), step = static_cast<size_t>(FaultType::kStep);
       int64_t dur = cfg.spike.max_length_samples;
       if (f.open_event[cu] >= 0) {
@@ -524,8 +558,12 @@ double PrimaryProcessor::FilterChannel(
       ++counts_.episodes_by_channel[static_cast<size_t>(c)][step];
       counts_.samples[spike] -= dur;
       counts_.samples[step] += dur;
+      f.step_event[cu] = f.open_event[cu];
+      f.step_until[cu] = index + step_merge_samples_;
     } else {
       OpenEpisode(c, FaultType::kStep, FaultAction::kPredictorReset, t_ns, index, 0, stat, spike_z2_);
+      f.step_event[cu] = f.open_event[cu];
+      f.step_until[cu] = index + step_merge_samples_;
     }
     f.level[cu] = u;
     f.slope[cu] = 0.0;
@@ -538,7 +576,8 @@ double PrimaryProcessor::FilterChannel(
     return u;
   }
 
-  // Accepted sample: update the predictor (PP eq. 3.1) and the robust scale (PP eq. 3.4).
+  // Accepted sample: quantum estimate (PP §5.6), predictor (PP eq. 3.1) and robust scale (PP eq. 3.4).
+  if (run_restarted) QuantumStep(cu, step);
   f.open_type[cu] = -1;
   f.open_event[cu] = -1;
   f.level[cu] = p + cfg.predictor.alpha * e;
@@ -550,7 +589,7 @@ double PrimaryProcessor::FilterChannel(
   double e2 = e * e;
   if (warm) e2 = std::min(e2, clip2_ * f.var[cu]) * inv_kappa_;
   f.var[cu] += lam * (e2 - f.var[cu]);
-  f.inv_scale[cu] = 1.0 / std::sqrt(std::max(f.var[cu], var_floor_[static_cast<size_t>(c)]));
+  f.inv_scale[cu] = 1.0 / std::sqrt(std::max(f.var[cu], f.var_floor[cu]));
   ++f.n_accepted[cu];
   f.last_good[cu] = u;
   if (run_restarted) {
@@ -567,7 +606,15 @@ double PrimaryProcessor::FilterChannel(
     if (f.cusum_neg[cu] <= 0.0) { f.cusum_neg_start[cu] = index; f.cusum_neg_t_ns[cu] = t_ns; }
     f.cusum_pos[cu] = std::max(0.0, f.cusum_pos[cu] + z - k);
     f.cusum_neg[cu] = std::max(0.0, f.cusum_neg[cu] - z - k);
-    if (f.cusum_pos[cu] > h || f.cusum_neg[cu] > h) {
+    if ((f.cusum_pos[cu] > h || f.cusum_neg[cu] > h) && ContinueStep(cu, index)) {
+      // The tail of a recent step (same episode, PP §5.5): accept the level, no new event.
+      const bool pos = f.cusum_pos[cu] > h;
+      const double g = pos ? f.cusum_pos[cu] : f.cusum_neg[cu];
+      const int64_t n = index - (pos ? f.cusum_pos_start[cu] : f.cusum_neg_start[cu]) + 1;
+      const double shift = (k + g / static_cast<double>(n)) / f.inv_scale[cu];
+      f.level[cu] += pos ? shift : -shift;
+      f.cusum_pos[cu] = f.cusum_neg[cu] = 0.0;
+    } else if (f.cusum_pos[cu] > h || f.cusum_neg[cu] > h) {
       const bool pos = f.cusum_pos[cu] > h;
       FaultEvent ev;
       ev.t_ns = pos ? f.cusum_pos_t_ns[cu] : f.cusum_neg_t_ns[cu];
@@ -578,7 +625,8 @@ double PrimaryProcessor::FilterChannel(
       ev.action = FaultAction::kPredictorReset;
       ev.statistic = pos ? f.cusum_pos[cu] : f.cusum_neg[cu];
       ev.threshold = h;
-      LogEvent(ev);
+      f.step_event[cu] = LogEvent(ev);
+      f.step_until[cu] = index + step_merge_samples_;
       ++counts_.samples[static_cast<size_t>(FaultType::kStep)];
       // Accept the new level: shift estimate k + g / N (in scale units) since
       // the onset (PP eq. 5.2), so that the alarm does not repeat.
@@ -594,7 +642,11 @@ double PrimaryProcessor::FilterChannel(
     if (++f.gof_n[cu] == static_cast<uint32_t>(cfg.gof.window_samples)) {
       const auto st = binning_.Evaluate(std::span<const uint32_t>(f.gof_counts[cu].data(), kMaxGofBins));
       const double r_chi2 = st.chi2 / gof_chi2_thr_, r_omega2 = st.omega2 / gof_omega2_thr_;
-      if (r_chi2 > 1.0 || r_omega2 > 1.0) {
+      // A residual scale below one quantum: z takes a few discrete values and
+      // a Gaussian goodness of fit says nothing about the sensor (PP §5.6).
+      const double q_u = f.quantum[cu] * u_nominal_[cu];
+      const bool quantization_dominated = std::isfinite(q_u) && q_u * q_u > f.var[cu];
+      if ((r_chi2 > 1.0 || r_omega2 > 1.0) && !quantization_dominated) {
         FaultEvent ev;
         ev.t_ns = f.gof_start_t_ns[cu];
         ev.sample_index = f.gof_start_index[cu];
@@ -677,11 +729,12 @@ __attribute__((always_inline)) inline bool PrimaryProcessor::FilterOffFast(const
 // channel is accepted and no detector or periodic task is due. All candidate
 // updates are computed first, the six channels together as Eigen arrays
 // (three SSE2 packets each); they are committed only when no channel trips,
-// otherwise nothing is changed and Push() runs FilterChannel() per channel.
-// The arithmetic is that of the accepted-sample branch of FilterChannel()
-// (same operations in the same order; Eigen's min/max/sqrt/division packets
-// are the IEEE operations of std::min/max/sqrt and /), so both paths give
-// bit-identical results.
+// otherwise nothing is changed and Push() runs FilterChannel() per channel
+// (except the required length of a stuck run, evaluated once per run: it is
+// the value FilterChannel would compute, see below). The arithmetic is that
+// of the accepted-sample branch of FilterChannel() (same operations in the
+// same order; Eigen's min/max/sqrt/division packets are the IEEE operations
+// of std::min/max/sqrt and /), so both paths give bit-identical results.
 __attribute__((always_inline)) inline bool PrimaryProcessor::FilterFast(const double* y_in, const double* u_in, TimeNs t_ns, int64_t index) {
   using Array6d = Eigen::Array<double, kNumChannels, 1>;
   using Map6 = Eigen::Map<Array6d, Eigen::Aligned16>;
@@ -707,21 +760,38 @@ __attribute__((always_inline)) inline bool PrimaryProcessor::FilterFast(const do
   const Array6d sat = u.abs() - CMap6(sat_below_.data());
   const Array6d excess = (z2 - spike_z2_fast_).max(cp - cusum_h_fast_).max(cn - cusum_h_fast_).max(sat);
   if (excess.maxCoeff() > 0.0 || gof_countdown_ == 0) return false;
-  // Stuck: a channel continues its constant run when |y - y_ref| <= tol.
-  const Array6d d_stuck = (y - CMap6(f.stuck_ref.data())).abs() - CMap6(stuck_tol_.data());
+  // Stuck: a channel continues its constant run when |y - y_ref| <= tol; the
+  // slow path takes over when a run reaches the length of its next test.
+  const Array6d dy = (y - CMap6(f.stuck_ref.data())).abs();
+  const Array6d d_stuck = dy - CMap6(stuck_tol_.data());
   const bool all_restart = d_stuck.minCoeff() > 0.0;
   if (!all_restart) {
     if (stuck_restart_lazy_) MaterializeStuckRestart();
-    for (size_t c = 0; c < kNumChannels; ++c)
-      if (!(d_stuck[static_cast<Eigen::Index>(c)] > 0.0) && f.stuck_run[c] + 1 >= stuck_min_run_) return false;
+    for (size_t c = 0; c < kNumChannels; ++c) {
+      if (d_stuck[static_cast<Eigen::Index>(c)] > 0.0 || f.stuck_run[c] + 1 < f.stuck_need[c]) continue;
+      if (f.stuck_evaluated[c]) return false;  // the run reaches its required length: FilterChannel declares it
+      // First test of this run (PP §5.6): the required length depends only on
+      // the run statistics, which this sample does not change, so it is the
+      // value FilterChannel would compute; most runs then stay on the fast path.
+      f.stuck_need[c] = StuckRunNeeded(static_cast<int>(c));
+      f.stuck_evaluated[c] = true;
+      if (f.stuck_run[c] + 1 >= f.stuck_need[c]) return false;
+    }
   }
 
-  // Accepted on every channel: predictor, robust scale (PP eq. 3.1, 3.2).
+  // Accepted on every channel. Quantum estimates first (they raise the
+  // variance floor used below, as in FilterChannel), then predictor and
+  // robust scale (PP eq. 3.1, 3.2).
+  // Some channel has a quantum candidate: tol < dy < q_search <=> min(dy - tol, q_search - dy) > 0.
+  if (quantum_search_ && d_stuck.min(CMap6(f.q_search.data()) - dy).maxCoeff() > 0.0) {
+    for (size_t c = 0; c < kNumChannels; ++c)
+      if (d_stuck[static_cast<Eigen::Index>(c)] > 0.0) QuantumStep(c, dy[static_cast<Eigen::Index>(c)]);
+  }
   const Array6d e2 = (e * e).min(clip2_ * var) * inv_kappa_;
   level = p + pc.alpha * e;
   if (pc.model == PredictorModel::kLocalTrend) slope += pc.beta * e;
   var += lambda_scale_ * (e2 - var);
-  inv_scale = var.max(CMap6(var_floor_.data())).sqrt().inverse();
+  inv_scale = var.max(CMap6(f.var_floor.data())).sqrt().inverse();
   Map6(f.last_good.data()) = u;
   Map6U(diag_.predicted.data()) = p;
   Map6U(diag_.cleaned.data()) = u;
@@ -737,6 +807,15 @@ __attribute__((always_inline)) inline bool PrimaryProcessor::FilterFast(const do
   // <= fast_min_accepted_, which every channel has passed.
   if (all_restart) {
     Map6(f.stuck_ref.data()) = y;
+    // Every run ended: with the lazy restart pending they were all one sample long.
+    if (stuck_restart_lazy_) {  // EndRun(c, 1) on every channel
+      for (size_t c = 0; c < kNumChannels; ++c) {  // plain loop: the Eigen scalar-product kernel is not inlined here
+        f.run_excess[c] = DecayRunStat(f.run_excess[c]);
+        f.run_deficit[c] = DecayRunStat(f.run_deficit[c]);
+      }
+    } else {
+      for (size_t c = 0; c < kNumChannels; ++c) EndRun(c, f.stuck_run[c]);
+    }
     // The constant run restarts on every channel: the run start and the
     // predictor snapshot (PP §5) are this sample and the state just
     // committed; they are written only when needed (MaterializeStuckRestart).
@@ -746,8 +825,11 @@ __attribute__((always_inline)) inline bool PrimaryProcessor::FilterFast(const do
   } else {
     for (size_t c = 0; c < kNumChannels; ++c) {
       if (d_stuck[static_cast<Eigen::Index>(c)] > 0.0) {
+        EndRun(c, f.stuck_run[c]);
         f.stuck_ref[c] = y[static_cast<Eigen::Index>(c)];
         f.stuck_run[c] = 1;
+        f.stuck_need[c] = stuck_min_run_;
+        f.stuck_evaluated[c] = false;
         f.stuck_start_index[c] = index;
         f.stuck_start_t_ns[c] = t_ns;
         f.snap_level[c] = f.level[c];
@@ -803,7 +885,95 @@ void PrimaryProcessor::MaterializeStuckRestart() {
   f.snap_level = f.level;
   f.snap_slope = f.slope;
   f.snap_var = f.var;
+  f.stuck_need.fill(stuck_min_run_);
+  f.stuck_evaluated.fill(false);
   stuck_restart_lazy_ = false;
+}
+
+// PP §5.6: shortest implausible run of equal values on channel c. The runs
+// of a quantized noisy signal have a roughly geometric tail whose scale grows
+// with quantum / noise; it is measured rather than modelled, from the
+// channel's own mean run length m (bias-corrected EWMA; runs declared stuck
+// count with their required length, see EndRun), so that it holds for any quantizer (rounding, residual carried
+// to the next sample as in integrating digital IMUs) and noise law. The
+// longest runs of such data are longer than m suggests (they start from the
+// cell centre, and the stickiest level dominates), hence the tail factor k:
+// excess mean k (m - 1), p = 1 - 1/(1 + k (m - 1)), stuck when
+// p^(L-1) < false_alarm_probability. Continuous data (m = 1): min_samples.
+// Before any run has ended the channel has not changed since its first
+// sample and nothing is known of its law: it is stuck after ten warm-up
+// lengths.
+int64_t PrimaryProcessor::StuckRunNeeded(int c) const {
+  constexpr int64_t kNever = std::numeric_limits<int64_t>::max();
+  const auto cu = static_cast<size_t>(c);
+  if (!(stuck_log_pfa_ < 0.0)) return stuck_min_run_;  // test off
+  if (!(f_.run_deficit[cu] < 1.0)) return std::max<int64_t>(stuck_min_run_, 10 * int64_t{cfg_.predictor.warmup_samples});
+  const double mean_excess = f_.run_excess[cu] / (1.0 - f_.run_deficit[cu]);  // mean run length - 1
+  const double tail_mean = 1.0 + cfg_.stuck.run_length_tail_factor * std::max(0.0, mean_excess);
+  const double log_p = std::log1p(-1.0 / tail_mean);  // ln p of the geometric tail, accurate near p = 1
+  if (!(log_p < 0.0)) return stuck_min_run_;          // tail_mean = 1: no repetitions
+  const double L = std::ceil(1.0 + stuck_log_pfa_ / log_p);
+  if (!(L < 1e15)) return kNever;
+  return std::max(stuck_min_run_, static_cast<int64_t>(L));
+}
+
+// PP §5.5: a step at sample `index` within step.merge_window_s of the last
+// one on channel c continues that episode (a manoeuvre onset with its
+// transient, or a sensor step, is one event): the logged event is extended
+// to this sample and its merge window renewed. False when it is a new step.
+bool PrimaryProcessor::ContinueStep(size_t c, int64_t index) {
+  auto& f = f_;
+  if (!(index <= f.step_until[c])) return false;
+  if (f.step_event[c] >= 0) {
+    auto& ev = log_[static_cast<size_t>(f.step_event[c])];
+    counts_.samples[static_cast<size_t>(FaultType::kStep)] += std::max<int64_t>(0, index - ev.sample_index + 1 - ev.duration_samples);
+    ev.duration_samples = std::max(ev.duration_samples, index - ev.sample_index + 1);
+  }
+  f.step_until[c] = index + step_merge_samples_;
+  return true;
+}
+
+// A constant run of `length` samples ended on channel c: it updates the mean
+// run length. A run declared stuck counts with its required length (a
+// censored value: the law's tail reaches at least there), so that one fault
+// hardly changes the statistic, while a channel whose long runs were all
+// declared stuck still learns them (each raises the next requirement by a
+// factor ~ k ln(1/P) / 2, so a false alarm does not repeat).
+void PrimaryProcessor::EndRun(size_t c, int64_t length) {
+  auto& f = f_;
+  if (f.stuck_evaluated[c] && length > f.stuck_need[c]) length = f.stuck_need[c];
+  f.run_excess[c] = DecayRunStat(f.run_excess[c]) + run_w_ * static_cast<double>(length - 1);
+  f.run_deficit[c] = DecayRunStat(f.run_deficit[c]);
+}
+
+// Quantum estimate of channel c (PP §5.6) from a step between accepted
+// samples: a step smaller than the current quantum becomes the quantum once
+// three such steps in succession are equal (to 1e-6, for quanta held as
+// decimal multiples),
+// so isolated odd values (a saturated sample, a time-jittered increment)
+// do not count; continuous data never repeat a step and the search stops
+// after kQuantumMisses candidates. Quantization noise has variance q^2 / 12
+// (uniform error), so the residual scale is floored there: a one-quantum
+// step of a quiet quantized channel (|z| <= sqrt(12)) is never a spike.
+void PrimaryProcessor::QuantumStep(size_t c, double step) {
+  constexpr int32_t kQuantumConfirmations = 3, kQuantumMisses = 4096;
+  auto& f = f_;
+  if (!(step < f.q_search[c])) return;
+  if (std::fabs(step - f.q_cand[c]) <= 1e-6 * step) {
+    if (++f.q_cand_n[c] < kQuantumConfirmations) return;
+    f.quantum[c] = f.q_search[c] = f.q_cand[c];
+    f.q_cand_n[c] = 0;
+    const double q_u = f.quantum[c] * u_nominal_[c];
+    f.var_floor[c] = std::max(var_floor_[c], q_u * q_u / 12.0);
+    return;
+  }
+  f.q_cand[c] = step;
+  f.q_cand_n[c] = 1;
+  if (++f.q_misses[c] > kQuantumMisses) {
+    f.q_search[c] = 0.0;
+    quantum_search_ = false;
+    for (size_t k = 0; k < kNumChannels; ++k) quantum_search_ = quantum_search_ || f.q_search[k] > 0.0;
+  }
 }
 
 // GoF bookkeeping of the fast path after a slow-path sample: samples until the

@@ -18,6 +18,7 @@ cal_s = json.load(open(sd + "/identify-calibration.schema.json"))
 qa = json.load(open(run + "/qa.json")); cal = json.load(open(run + "/calibration.json"))
 jsonschema.validate(qa, qa_s)
 jsonschema.validate(cal, cal_s)
+jsonschema.validate(cal, json.load(open(sd + "/replay-config.schema.json")))  # a replay config
 assert [p["name"] for p in qa["parameters"]] == ["gnss.all.sigma_scale", "gyro.z.scale_factor_ppm"], qa["parameters"]
 assert len(qa["inputs"]) == 1 and qa["solver"]["stages"][0]["solver"] == "nlopt"
 # Every parameter name the tool knows is documented by the schema's pattern.

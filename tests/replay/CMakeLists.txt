@@ -6,3 +6,15 @@ if(SINSID_PYTHON3_REPLAY)
            $<TARGET_FILE:sinsid> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_scratch/replay_cli)
   set_tests_properties(replay_cli_schema PROPERTIES LABELS unit)
 endif()
+if(SINSID_PYTHON3_REPLAY)
+  add_test(NAME replay_config_schema COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/replay_config_schema.sh
+           $<TARGET_FILE:sinsid> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_scratch/replay_config_schema)
+  set_tests_properties(replay_config_schema PROPERTIES LABELS unit)
+endif()
+# ZLIB: src/replay/reference.cpp reads gzip truth files (see the note in the report on the replay component DEPS).
+sinsid_add_test(test_reference SOURCES test_reference.cpp LIBS sinsid_replay sinsid_io sinsid_earth ZLIB::ZLIB LABELS data)
+if(SINSID_PYTHON3_REPLAY)
+  add_test(NAME replay_real_walk COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/replay_real_walk.sh
+           $<TARGET_FILE:sinsid> ${PROJECT_SOURCE_DIR} ${SINSID_SHARED_DATASETS} ${PROJECT_BINARY_DIR}/test_scratch/replay_real_walk)
+  set_tests_properties(replay_real_walk PROPERTIES LABELS data)
+endif()

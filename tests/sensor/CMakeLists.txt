@@ -1,5 +1,5 @@
 sinsid_add_test(test_sensor
-  SOURCES test_statistics.cpp test_primary_config.cpp test_primary_filter.cpp test_decimation.cpp
+  SOURCES test_statistics.cpp test_primary_config.cpp test_primary_filter.cpp test_primary_stuck.cpp test_decimation.cpp
           test_compensation.cpp
   LIBS sinsid_sensor)
 # Separate executable: it replaces the global operator new to count allocations.

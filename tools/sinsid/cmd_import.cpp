@@ -1,5 +1,7 @@
-// sinsid import FORMAT INPUT... -o DRIVE [--tolerant] [--force] [--geoid-offset M]
+// sinsid import FORMAT INPUT... -o DRIVE [--gnss FORMAT:FILE] [--tolerant] [--force] [--geoid-offset M]
 // Text importers (sinsid/io/importers.hpp) -> binary drive (WriteDriveFile).
+// --gnss merges the GNSS of a second import (e.g. rtklib-pos:run.pos) into an
+// IMU-only import (e.g. csv with a mapping): io::MergeGnss.
 // The load report (counts, skipped records, gaps, notes) goes to stderr.
 #include <cstdio>
 #include <filesystem>
@@ -10,6 +12,7 @@
 #include "commands.hpp"
 #include "sinsid/io/drive_file.hpp"
 #include "sinsid/io/importers.hpp"
+#include "sinsid/io/merge.hpp"
 
 namespace sinsid::cli {
 namespace {
@@ -57,6 +60,7 @@ void Register_import(CLI::App& app, CommandRegistry& reg) {
     bool tolerant = false;
     bool force = false;
     double geoid_offset_m = 0.0;
+    std::string gnss;
   };
   auto a = std::make_shared<Args>();
   auto* sub = app.add_subcommand("import", "Import a recorded drive from a text format into a binary drive (.sdrv)");
@@ -68,6 +72,9 @@ void Register_import(CLI::App& app, CommandRegistry& reg) {
                   "comma2k19: SEGMENT_FOLDER")
       ->required();
   sub->add_option("-o,--output", a->out, "binary drive to write")->required();
+  sub->add_option("--gnss", a->gnss,
+                  "GNSS from a second input, FORMAT:FILE (e.g. rtklib-pos:run.pos), merged into an IMU-only "
+                  "import on the same time base");
   sub->add_flag("--tolerant", a->tolerant, "skip bad records (listed in the report) instead of failing");
   sub->add_flag("--force", a->force, "replace an existing output file");
   sub->add_option("--geoid-offset", a->geoid_offset_m,
@@ -83,6 +90,18 @@ void Register_import(CLI::App& app, CommandRegistry& reg) {
       opt.geoid_offset_m = a->geoid_offset_m;
       auto r = io::Import(a->format, a->inputs, opt);
       if (!r) return Fail(r.error());
+      if (!a->gnss.empty()) {
+        const auto colon = a->gnss.find(':');
+        if (colon == std::string::npos || colon == 0 || colon + 1 == a->gnss.size()) {
+          return Fail(Error{ErrorCode::kBadUsage, "--gnss", 0, a->gnss, "expected FORMAT:FILE, e.g. rtklib-pos:run.pos"});
+        }
+        const std::string file = a->gnss.substr(colon + 1);
+        auto g = io::Import(a->gnss.substr(0, colon), {file}, opt);
+        if (!g) return Fail(g.error());
+        auto m = io::MergeGnss(std::move(*r), std::move(*g), file, opt);
+        if (!m) return Fail(m.error());
+        r = std::move(m);
+      }
       PrintReport(*r, a->format, a->out);
       if (Status s = io::WriteDriveFile(r->drive, a->out, a->force); !s) return Fail(s.error());
       return 0;

@@ -1,12 +1,15 @@
 // sinsid replay DRIVE [--config FILE] [--outage START_S:LENGTH_S]...
-//               [--outage-every PERIOD_S:LENGTH_S] -o DIR [--force]
+//               [--outage-every PERIOD_S:LENGTH_S] [--truth T] -o DIR [--force]
+// T: our simulator's truth file, or a gnss-ins-sim output folder.
 #include <algorithm>
 #include <chrono>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 
 #include "commands.hpp"
 #include "sinsid/io/drive_file.hpp"
+#include "sinsid/replay/reference.hpp"
 #include "sinsid/replay/replay.hpp"
 #include "sinsid/sim/simulator.hpp"
 
@@ -43,7 +46,8 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
   sub->add_option("--outage", a->outages, "programmed GNSS outage START_S:LENGTH_S (repeatable)");
   sub->add_option("--outage-every", a->every, "periodic outages PERIOD_S:LENGTH_S after navigation starts");
   sub->add_option("-o,--output", a->out, "output folder")->required();
-  sub->add_option("--truth", a->truth, "simulator truth file: adds INS-minus-truth scores (does not affect the solution)");
+  sub->add_option("--truth", a->truth, "truth: a simulator truth file (sinsid simulate --truth) or a gnss-ins-sim output folder "
+                  "(truth/ref_pos, ref_vel, ref_att_quat); adds INS-minus-truth scores (does not affect the solution)");
   sub->add_flag("--force", a->force, "replace existing output files");
   sub->callback([&reg, a] {
     reg.action = [a]() -> int {
@@ -74,7 +78,12 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
       auto d = io::ReadDriveFile(a->drive);
       if (!d) return Fail(d.error());
       replay::ReferenceTrajectory ref;
-      if (!a->truth.empty()) {
+      std::error_code ec;
+      if (!a->truth.empty() && std::filesystem::is_directory(a->truth, ec)) {
+        auto t = replay::LoadGnssInsSimTruth(a->truth);
+        if (!t) return Fail(t.error());
+        ref = std::move(*t);
+      } else if (!a->truth.empty()) {
         auto t = sim::ReadTruth(a->truth);
         if (!t) return Fail(t.error());
         // Every k-th record, >= 50 Hz (linear interpolation between them).

@@ -104,6 +104,9 @@ struct PrimaryProcessingConfig {
     double noise_scale_clip_sigma = 3.0;     ///< Huber clipping of squared residuals (PP §3.2)
     double gyro_noise_floor_radps = 1e-4 * kDegToRad;  ///< lower bound of the gyro residual scale (JSON: _deg_per_s)
     double accel_noise_floor_mps2 = 1e-5;      ///< lower bound of the accel residual scale
+    // Both floors are raised to q / sqrt(12) (quantization noise) once a
+    // channel's quantum q is known (PP §5.6); the goodness-of-fit test is
+    // skipped while the residual scale is below one quantum.
   } predictor;
 
   struct Spike {
@@ -113,9 +116,20 @@ struct PrimaryProcessingConfig {
     Counteraction action = Counteraction::kReplaceByPrediction;
   } spike;
 
+  /// A run of equal recorded values is stuck when it is at least min_samples
+  /// long and implausible for the channel (PP §5.6): quantized noise repeats
+  /// values, in runs whose length depends on noise / quantum. The channel's
+  /// own mean run length m (EWMA over its last ~run_length_window_runs runs)
+  /// gives a geometric tail with excess mean tail_factor (m - 1); a run of L
+  /// is declared when that tail probability p^(L-1) < false_alarm_probability.
+  /// Continuous data (m = 1) need only min_samples.
   struct Stuck {
     bool enabled = true;
     int min_samples = 20;
+    /// Per constant run; 1 disables the plausibility test (every run of min_samples is stuck).
+    double false_alarm_probability = 1e-6;
+    double run_length_window_runs = 64.0;   ///< EWMA memory of the mean run length, in runs
+    double run_length_tail_factor = 5.0;    ///< tail scale / mean excess run length (>= 1; PP §5.6)
     double gyro_tolerance_radps = 0.0;      ///< |y - y_ref| <= tol counts as equal (0: exact; JSON: _deg_per_s)
     double accel_tolerance_mps2 = 0.0;
     Counteraction action = Counteraction::kReplaceByPrediction;
@@ -139,6 +153,10 @@ struct PrimaryProcessingConfig {
     bool enabled = true;
     double cusum_drift_sigma = 0.5;      ///< k of the two-sided CUSUM on normalized residuals
     double cusum_threshold_sigma = 15.0; ///< h
+    /// A step within this time after the last one on the channel continues
+    /// its episode (one manoeuvre onset or sensor step: one event, PP §5.5):
+    /// outliers then restart the predictor at once, without spike episodes.
+    double merge_window_s = 0.5;
   } step;
 
   struct GoodnessOfFit {
@@ -258,6 +276,18 @@ struct FilterBank {
   alignas(16) A6<double> stuck_ref{};
   alignas(16) A6<TimeNs> stuck_start_t_ns{};
   alignas(16) A6<int64_t> stuck_start_index{}, stuck_run{};
+  alignas(16) A6<int64_t> stuck_need{};  // run length at which the stuck test is next evaluated / declared
+  alignas(16) A6<double> quantum{};      // confirmed quantum (recorded units), inf none (PP §5.6)
+  alignas(16) A6<double> q_search{};     // steps below this are quantum candidates (quantum; 0: search over)
+  alignas(16) A6<double> q_cand{};       // current candidate step and its consecutive confirmations
+  alignas(16) A6<int32_t> q_cand_n{}, q_misses{};
+  alignas(16) A6<int64_t> step_event{}, step_until{};  // last step episode (log index, -1 none) and its merge limit (sample index)
+  alignas(16) A6<double> var_floor{};    // max(noise floor^2, (quantum in rate units)^2 / 12)
+  // EWMA (weight w) of (ended run length - 1) and 1 - EWMA of 1 (bias
+  // correction): mean run length = 1 + run_excess / (1 - run_deficit). A run
+  // of one sample only scales both by (1 - w).
+  alignas(16) A6<double> run_excess{}, run_deficit{};
+  A6<bool> stuck_evaluated{};            // the plausibility of the current run has been evaluated
   alignas(16) A6<int64_t> n_accepted{};  // counted until the fast path takes over (only compared with thresholds below that)
   alignas(16) A6<double> last_good{};
   alignas(16) A6<double> s1{}, s2{};  // smoother states
@@ -327,6 +357,17 @@ class PrimaryProcessor {
   void UpdateFastReady();
   void UpdateGofSchedule();
   void MaterializeStuckRestart();
+  int64_t StuckRunNeeded(int c) const;
+  /// (1 - w) x of the run statistics, flushed to 0 below 1e-200: a run of
+  /// one-sample runs (continuous data) would otherwise decay them into
+  /// subnormal numbers, whose arithmetic is ~100 times slower.
+  [[nodiscard]] double DecayRunStat(double x) const {
+    const double y = (1.0 - run_w_) * x;
+    return y > 1e-200 ? y : 0.0;
+  }
+  void EndRun(size_t c, int64_t length);
+  void QuantumStep(size_t c, double step);
+  bool ContinueStep(size_t c, int64_t index);
   double Smooth(int c, double x);
   void SmoothAll(const double* x, double* out);
   void OpenEpisode(int c, FaultType type, FaultAction action, TimeNs t_ns, int64_t index,
@@ -358,6 +399,11 @@ class PrimaryProcessor {
   // Fast path (PP §9): thresholds with disabled detectors mapped to never-firing values.
   int64_t fast_min_accepted_ = 0;  // warm and past the running-mean start of the noise scale
   int64_t stuck_min_run_ = 0;      // stuck.min_samples, or INT64_MAX when off
+  double stuck_log_pfa_ = 0.0;     // ln(stuck.false_alarm_probability)
+  double run_w_ = 0.0;             // EWMA weight of the run-length mean, 1 / run_length_window_runs
+  bool quantum_search_ = true;     // some channel still looks for its quantum (f_.q_search > 0)
+  int64_t step_merge_samples_ = 0; // step.merge_window_s at the nominal rate
+  alignas(16) std::array<double, kNumChannels> u_nominal_{};  // u = y * u_nominal_ at the nominal rate
   double spike_z2_fast_ = 0.0;     // spike_z2_, or inf when off
   double cusum_h_fast_ = 0.0;      // step.cusum_threshold_sigma, or inf when off
   uint32_t gof_window_fast_ = 0;   // gof.window_samples, or UINT32_MAX when off

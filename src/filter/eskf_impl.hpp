@@ -1,4 +1,8 @@
-// Closed-loop error-state Kalman filter (docs/error-state.md sections 3-5).
+#pragma once
+// Closed-loop error-state Kalman filter (docs/error-state.md sections 3-5):
+// the member templates of EskfT<N>. Private to src/filter: eskf_<N>.cpp
+// instantiates one state size each, so the four (heavy, fixed-size Eigen)
+// instantiations compile in parallel.
 #include "sinsid/filter/eskf.hpp"
 
 #include <cmath>
@@ -409,10 +413,5 @@ GnssUpdateReport EskfT<N>::UpdateGnss(const io::GnssEpoch& gnss, ins::NavState* 
   r.any_applied = applied(r.position) || applied(r.velocity);
   return r;
 }
-
-template class EskfT<15>;
-template class EskfT<21>;
-template class EskfT<33>;
-template class EskfT<36>;
 
 }  // namespace sinsid::filter

@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# Real data (../shared/datasets/rtklibexplorer-walk0827): the IMU CSV (with its
+# RTKLIB .tag time mapping) and the RTKLIB .pos solution merged into one drive
+# by `sinsid import csv ... --gnss rtklib-pos:FILE`, then replayed to the end
+# with programmed GNSS outages scored against the RTK fixes (only that it runs
+# and scores every outage with its RTK epochs: no accuracy is claimed on this
+# hand-held walk). Also: merging
+# streams on different time bases, or into a drive that has GNSS, is refused.
+set -euo pipefail
+sinsid=$1 src=$2 data=$3 work=$4
+walk="$data/rtklibexplorer-walk0827"
+if [[ ! -f "$walk/imu_1730.csv" ]]; then echo "shared data set absent: $walk"; exit 0; fi
+rm -rf "$work" && mkdir -p "$work"
+"$sinsid" import csv "$src/datasets/mappings/rtklibexplorer-imu.json" "$walk/imu_1730.csv" --tolerant \
+  --gnss "rtklib-pos:$walk/gnss_1730_sf.pos" -o "$work/walk.sdrv" 2>"$work/import.txt"
+grep -q "GNSS merged from" "$work/import.txt"
+"$sinsid" info "$work/walk.sdrv" --json > "$work/info.json"
+# The log's rate is irregular (6 and 9 ms steps, median ~166.6 Hz): the
+# navigation rate is the raw rate (integer decimation factor 1).
+python3 -c 'import json,sys; r=json.load(open(sys.argv[1]))["imu"]["median_rate_hz"]; json.dump({"primary": {"decimation": {"nav_rate_hz": r}}}, open(sys.argv[2], "w"))' \
+  "$work/info.json" "$work/config.json"
+"$sinsid" replay "$work/walk.sdrv" --config "$work/config.json" --outage-every 30:5 -o "$work/replay" 2>"$work/replay.txt"
+python3 - "$work/info.json" "$work/replay/summary.json" <<'PY'
+import json, math, sys
+info, s = (json.load(open(p)) for p in sys.argv[1:3])
+text = json.dumps(info)
+# SOURCE.md / README figures: 20 455 IMU records, 536 RTK epochs at 4 Hz.
+imu, gnss = info["imu"]["records"], info["gnss"]["epochs"]
+assert imu == 20455 and gnss == 536, (imu, gnss)
+out = s["outages"]
+assert len(out) >= 2, out
+for o in out:
+    assert o["gnss_epochs"] >= 15 and math.isfinite(o["end_circular_error_m"]), o
+print("walk: %d IMU records, %d RTK epochs, %d outages of 5 s, end dS vs RTK: %s m" %
+      (imu, gnss, len(out), ", ".join("%.2f" % o["end_circular_error_m"] for o in out)))
+PY
+# Refusals (exit 2, the GNSS file named): a drive that already has GNSS, a time-base mismatch, bad syntax.
+set +e
+"$sinsid" import rtklib-pos "$walk/gnss_1730_sf.pos" --gnss "rtklib-pos:$walk/gnss_1730_sf.pos" -o "$work/x1.sdrv" 2>"$work/e1.txt"; rc1=$?
+"$sinsid" import gnss-ins-sim "$data/gnss-ins-sim-public" --gnss "rtklib-pos:$walk/gnss_1730_sf.pos" -o "$work/x2.sdrv" 2>"$work/e2.txt"; rc2=$?
+"$sinsid" import csv "$src/datasets/mappings/rtklibexplorer-imu.json" "$walk/imu_1730.csv" --tolerant --gnss "$walk/gnss_1730_sf.pos" -o "$work/x3.sdrv" 2>"$work/e3.txt"; rc3=$?
+set -e
+[ "$rc1" -eq 2 ] && grep -q "no IMU data\|already has" "$work/e1.txt" || { echo "merge into a GNSS drive: exit $rc1"; cat "$work/e1.txt"; exit 1; }
+if [[ -d "$data/gnss-ins-sim-public" ]]; then
+  [ "$rc2" -eq 2 ] && grep -q "time base" "$work/e2.txt" || { echo "time-base mismatch: exit $rc2"; cat "$work/e2.txt"; exit 1; }
+fi
+[ "$rc3" -eq 2 ] && grep -q "FORMAT:FILE" "$work/e3.txt" || { echo "bad --gnss: exit $rc3"; cat "$work/e3.txt"; exit 1; }
+for f in x1 x2 x3; do [[ ! -e "$work/$f.sdrv" ]] || { echo "$f.sdrv written on error"; exit 1; }; done
+echo "real walk merge + replay: ok"
