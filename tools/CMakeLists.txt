@@ -24,4 +24,7 @@ execute_process(COMMAND git rev-parse HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DI
 if(NOT git_rc EQUAL 0 OR NOT SINSID_GIT_HASH)
   set(SINSID_GIT_HASH "unknown")
 endif()
-target_compile_definitions(sinsid PRIVATE SINSID_GIT_HASH="${SINSID_GIT_HASH}")
+# Only the file that records it, so a new commit does not rebuild the whole CLI
+# (the hash is read at configure time).
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/sinsid/cmd_identify.cpp PROPERTIES
+                            COMPILE_DEFINITIONS "SINSID_GIT_HASH=\"${SINSID_GIT_HASH}\"")

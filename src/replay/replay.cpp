@@ -263,7 +263,26 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     }
     if (phase == Phase::kFine) {
       if (t <= tm.nav_ns) {
+        const int64_t steps_before = fine.steps();
         fine.Add(inc);  // Eqs. (4), (6) at 1 Hz
+        if (c.record_series && fine.steps() != steps_before) {
+          // Figs. 10-13 start in fine alignment: its drift and bias estimates
+          // (body axes in FineAlign) in sensor axes with their sigma.
+          const Mat3 R_s_b = fcfg.R_b_s.transpose();
+          const auto& Pf = fine.P();
+          const Mat3 Pg = R_s_b * Mat3(Pf.template block<3, 3>(3, 3)) * R_s_b.transpose();
+          const Mat3 Pa = R_s_b * Mat3(Pf.template block<3, 3>(6, 6)) * R_s_b.transpose();
+          SensorEstimateRow row;
+          row.t_s = NsToS(t);
+          row.navigation = 0;
+          row.gyro_drift_deg_per_h = R_s_b * fine.gyro_bias_radps() / kDegPerHToRadPerS;
+          row.accel_bias_ug = R_s_b * fine.accel_bias_mps2() / kUgToMps2;
+          for (int k = 0; k < 3; ++k) {
+            row.gyro_drift_sigma_deg_per_h[k] = std::sqrt(std::max(0.0, Pg(k, k))) / kDegPerHToRadPerS;
+            row.accel_bias_sigma_ug[k] = std::sqrt(std::max(0.0, Pa(k, k))) / kUgToMps2;
+          }
+          out->sensor_estimates.push_back(row);
+        }
         while (gi < d.gnss.size() && gnss_t_ns(gi) <= t) ++gi;  // GNSS not used while aligning
         continue;
       }

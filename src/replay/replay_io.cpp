@@ -159,14 +159,15 @@ Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const 
     if (!f) return IoError(dir, "cannot write sensor_estimates.csv");
     std::fputs("time_s,gyro_drift_x_deg_per_h,gyro_drift_y_deg_per_h,gyro_drift_z_deg_per_h,"
                "gyro_drift_sigma_x_deg_per_h,gyro_drift_sigma_y_deg_per_h,gyro_drift_sigma_z_deg_per_h,"
-               "accel_bias_x_ug,accel_bias_y_ug,accel_bias_z_ug,accel_bias_sigma_x_ug,accel_bias_sigma_y_ug,accel_bias_sigma_z_ug\n",
+               "accel_bias_x_ug,accel_bias_y_ug,accel_bias_z_ug,accel_bias_sigma_x_ug,accel_bias_sigma_y_ug,accel_bias_sigma_z_ug,"
+               "navigation\n",
                f.get());
     for (const auto& s : r.sensor_estimates) {
-      std::fprintf(f.get(), "%.3f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n", s.t_s,
+      std::fprintf(f.get(), "%.3f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d\n", s.t_s,
                    s.gyro_drift_deg_per_h.x(), s.gyro_drift_deg_per_h.y(), s.gyro_drift_deg_per_h.z(),
                    s.gyro_drift_sigma_deg_per_h.x(), s.gyro_drift_sigma_deg_per_h.y(), s.gyro_drift_sigma_deg_per_h.z(),
                    s.accel_bias_ug.x(), s.accel_bias_ug.y(), s.accel_bias_ug.z(), s.accel_bias_sigma_ug.x(),
-                   s.accel_bias_sigma_ug.y(), s.accel_bias_sigma_ug.z());
+                   s.accel_bias_sigma_ug.y(), s.accel_bias_sigma_ug.z(), s.navigation);
     }
   }
   {

@@ -40,6 +40,27 @@ bool SameNav(const ReplayResult& a, const ReplayResult& b) {
          a.innovation_objective == b.innovation_objective;
 }
 
+TEST(Replay, SensorEstimatesStartInFineAlignment) {
+  // Figs. 10-13: drift/bias estimates with sigma from the fine alignment
+  // (30-150 s, 1 Hz) on, then at every GNSS epoch of navigation.
+  auto r = Replay(Sim2().drive, test::ConfigFor());
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  const auto& e = r->sensor_estimates;
+  ASSERT_GT(e.size(), 200u);
+  size_t n_fine = 0;
+  while (n_fine < e.size() && e[n_fine].navigation == 0) ++n_fine;
+  EXPECT_GE(n_fine, 100u);
+  EXPECT_LE(n_fine, 121u);
+  EXPECT_GT(e.front().t_s, 30.0);
+  EXPECT_LE(e[n_fine - 1].t_s, 150.0 + 1e-9);
+  for (size_t i = n_fine; i < e.size(); ++i) EXPECT_EQ(e[i].navigation, 1);
+  // Leveling makes the horizontal accelerometer biases unobservable at rest
+  // but the vertical one and the horizontal gyro drifts converge: their sigma
+  // shrinks during fine alignment.
+  EXPECT_LT(e[n_fine - 1].accel_bias_sigma_ug.z(), 0.5 * e.front().accel_bias_sigma_ug.z());
+  EXPECT_LT(e[n_fine - 1].gyro_drift_sigma_deg_per_h.x(), e.front().gyro_drift_sigma_deg_per_h.x());
+}
+
 TEST(Replay, NavigatesASimulatedDriveCloseToTruth) {
   const auto& s = Sim2();
   const ReferenceTrajectory ref = test::Reference(s.truth);

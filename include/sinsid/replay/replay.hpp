@@ -73,11 +73,13 @@ nlohmann::json ToJson(const ReplayConfig& c);
 struct NavRow {
   double t_s, lat_deg, lon_deg, h_m, ve_mps, vn_mps, vu_mps, heading_deg, pitch_deg, roll_deg;
 };
-/// Sensor-error estimates with 1-sigma, at each GNSS epoch (Figs. 10-13).
+/// Sensor-error estimates with 1-sigma (Figs. 10-13), sensor axes: once per
+/// fine-alignment step (1 Hz, Eqs. 4, 6) and at each GNSS epoch in navigation.
 struct SensorEstimateRow {
   double t_s;
   Vec3 gyro_drift_deg_per_h, gyro_drift_sigma_deg_per_h;
   Vec3 accel_bias_ug, accel_bias_sigma_ug;
+  int navigation = 1;  ///< 0: fine alignment, 1: navigation filter
 };
 struct InnovationRow {
   double t_s;
