@@ -371,7 +371,6 @@ Status WriteIdentifyOutputs(const IdentifyResult& r, const IdentifyOptions& o, c
   if (Status s = write("calibration.json", CalibrationJson(r, o).dump(2) + "\n"); !s) return s;
   if (Status s = write("qa.json", QaJson(r, o, ctx).dump(2) + "\n"); !s) return s;
   std::string csv = "stage,iteration,evaluations,objective,best";
-  std::vector<std::string> pnames;
   for (const auto& s : r.stages) {
     for (const auto& p : s.parameters) csv += ",u:" + s.stage + ":" + p;
   }

@@ -9,10 +9,10 @@
 #include <iostream>
 
 #include "commands.hpp"
+#include "reference_loader.hpp"
 #include "sinsid/core/hash.hpp"
 #include "sinsid/ident/parameters.hpp"
 #include "sinsid/io/drive_file.hpp"
-#include "sinsid/sim/simulator.hpp"
 #include "sinsid/solvers/workflow.hpp"
 
 #ifndef SINSID_GIT_HASH
@@ -36,21 +36,6 @@ Expected<nlohmann::json> ReadJson(const std::string& path) {
   nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
   if (j.is_discarded()) return BadInput(path, 0, "", "not valid JSON");
   return j;
-}
-
-Expected<replay::ReferenceTrajectory> LoadTruth(const std::string& path) {
-  auto t = sim::ReadTruth(path);
-  if (!t) return t.error();
-  replay::ReferenceTrajectory ref;
-  const size_t k = std::max<size_t>(1, static_cast<size_t>(t->rate_hz / 100.0));
-  for (size_t i = 0; i < t->records.size(); i += k) {
-    const auto& tr = t->records[i];
-    ref.t_ns.push_back(tr.t_ns);
-    ref.position.push_back({tr.lat_rad, tr.lon_rad, tr.h_m});
-    ref.v_enu_mps.emplace_back(tr.v_enu_mps[0], tr.v_enu_mps[1], tr.v_enu_mps[2]);
-    ref.q_n_b.emplace_back(tr.q_n_b[0], tr.q_n_b[1], tr.q_n_b[2], tr.q_n_b[3]);
-  }
-  return ref;
 }
 
 std::string UtcNow() {
@@ -88,7 +73,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
   sub->add_option("--priors", a->priors, "noise-priors.json of `sinsid allan` (priors of matching parameters)");
   sub->add_option("--param-config", a->param_config, "JSON with bounds/priors/per_drive per parameter name");
   sub->add_option("--holdout", a->holdout, "cross-validation drive: scored before/after, never fitted (repeatable)");
-  sub->add_option("--truth", a->truths, "simulator truth of each DRIVE in order (adds INS-minus-truth scores)");
+  sub->add_option("--truth", a->truths, "truth of each DRIVE in order: simulator truth file or gnss-ins-sim folder (adds INS-minus-truth scores)");
   sub->add_option("--max-rounds", a->max_rounds, "auto: alternations of the two stages")->capture_default_str();
   sub->add_option("--max-iterations", a->max_iterations, "Ceres iterations per stage")->capture_default_str();
   sub->add_option("--max-evals", a->max_evals, "NLopt evaluations per start")->capture_default_str();
@@ -155,7 +140,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
         ctx.inputs.emplace_back(path, *sha);
       }
       for (size_t i = 0; i < a->truths.size(); ++i) {
-        auto r = LoadTruth(a->truths[i]);
+        auto r = LoadReference(a->truths[i]);
         if (!r) return Fail(r.error());
         refs[i] = std::move(*r);
       }

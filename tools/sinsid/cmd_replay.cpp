@@ -3,15 +3,14 @@
 // T: our simulator's truth file, or a gnss-ins-sim output folder.
 #include <algorithm>
 #include <chrono>
-#include <filesystem>
 #include <fstream>
 #include <iostream>
 
 #include "commands.hpp"
+#include "reference_loader.hpp"
 #include "sinsid/io/drive_file.hpp"
 #include "sinsid/replay/reference.hpp"
 #include "sinsid/replay/replay.hpp"
-#include "sinsid/sim/simulator.hpp"
 
 namespace sinsid::cli {
 namespace {
@@ -78,23 +77,10 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
       auto d = io::ReadDriveFile(a->drive);
       if (!d) return Fail(d.error());
       replay::ReferenceTrajectory ref;
-      std::error_code ec;
-      if (!a->truth.empty() && std::filesystem::is_directory(a->truth, ec)) {
-        auto t = replay::LoadGnssInsSimTruth(a->truth);
+      if (!a->truth.empty()) {
+        auto t = LoadReference(a->truth);
         if (!t) return Fail(t.error());
         ref = std::move(*t);
-      } else if (!a->truth.empty()) {
-        auto t = sim::ReadTruth(a->truth);
-        if (!t) return Fail(t.error());
-        // Every k-th record, >= 50 Hz (linear interpolation between them).
-        const size_t k = std::max<size_t>(1, static_cast<size_t>(t->rate_hz / 100.0));
-        for (size_t i = 0; i < t->records.size(); i += k) {
-          const auto& tr = t->records[i];
-          ref.t_ns.push_back(tr.t_ns);
-          ref.position.push_back({tr.lat_rad, tr.lon_rad, tr.h_m});
-          ref.v_enu_mps.emplace_back(tr.v_enu_mps[0], tr.v_enu_mps[1], tr.v_enu_mps[2]);
-          ref.q_n_b.emplace_back(tr.q_n_b[0], tr.q_n_b[1], tr.q_n_b[2], tr.q_n_b[3]);
-        }
       }
       auto r = replay::Replay(*d, cfg, a->truth.empty() ? nullptr : &ref);
       if (!r) return Fail(r.error());
