@@ -14,10 +14,13 @@
 #    runs with the sanitizers.
 set(sinsid_fuzz_targets kf_gins gnss_ins_sim rtklib_pos csv tag npy drive_file)
 if(NOT SINSID_BUILD_FUZZ)
+  add_library(sinsid_fuzz_corpus_main OBJECT corpus_main.cpp)  # compiled once for all harnesses
+  target_link_libraries(sinsid_fuzz_corpus_main PRIVATE sinsid_flags)
   foreach(t ${sinsid_fuzz_targets})
-    add_executable(fuzz_${t}_corpus fuzz_${t}.cpp corpus_main.cpp)
+    add_executable(fuzz_${t}_corpus fuzz_${t}.cpp $<TARGET_OBJECTS:sinsid_fuzz_corpus_main>)
     target_include_directories(fuzz_${t}_corpus PRIVATE ${PROJECT_SOURCE_DIR}/src)
     target_link_libraries(fuzz_${t}_corpus PRIVATE sinsid::core sinsid_flags)
+    sinsid_use_pch(fuzz_${t}_corpus exe)
     set(dirs ${PROJECT_SOURCE_DIR}/tests/data/malformed)
     if(IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t})
       list(APPEND dirs ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${t})

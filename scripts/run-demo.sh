@@ -4,7 +4,7 @@
 # then the paper's tuning experiment: replays with the correct and with the
 # mis-tuned Gauss-Markov model (180 s GNSS outages every 400 s), identification
 # of the Gauss-Markov model from the mis-tuned start (sinsid identify), a
-# replay with the identified calibration, and HTML reports of the replays.
+# replay with the identified calibration; every run writes its HTML report (--report).
 # Outputs go to results/demo/ (this script's own folder; it is replaced on
 # every run).
 set -euo pipefail
@@ -20,18 +20,14 @@ for tuning in correct mistuned; do
   cfg=datasets/demo/replay-config.json
   [ "$tuning" = mistuned ] && cfg=datasets/demo/replay-config-mistuned.json
   "$sinsid" replay datasets/cache/demo.sdrv --config "$cfg" --truth datasets/cache/demo.truth \
-    --outage-every 400:180 -o "$out/replay-$tuning" --force
+    --outage-every 400:180 -o "$out/replay-$tuning" --force --report
 done
 # Identification from the mis-tuned model: the four shared GM parameters by
 # the innovation likelihood (NLopt), posterior from the Fisher information.
 "$sinsid" identify datasets/cache/demo.sdrv --config datasets/demo/replay-config-mistuned.json \
-  --truth datasets/cache/demo.truth --params gm --max-evals 60 --max-rounds 1 -q -o "$out/identify" --force
+  --truth datasets/cache/demo.truth --params gm --max-evals 60 --max-rounds 1 -q -o "$out/identify" --force --report
 "$sinsid" replay datasets/cache/demo.sdrv --config "$out/identify/calibration.json" --truth datasets/cache/demo.truth \
-  --outage-every 400:180 -o "$out/replay-identified" --force
-for run in correct identified; do
-  "$sinsid" report "$out/replay-$run" --drive datasets/cache/demo.sdrv --truth datasets/cache/demo.truth \
-    -o "$out/replay-$run/report.html" --force
-done
+  --outage-every 400:180 -o "$out/replay-identified" --force --report
 python3 - "$out" <<'PY'
 import json, sys
 out = sys.argv[1]
@@ -56,5 +52,5 @@ for p in q["parameters"]:
     sig = "inf" if p["sigma"] is None else f"{p['sigma']:.3g}"
     print(f"    {p['name']:32s} {p['factory']:9.3f} -> {p['estimate']:9.3f} +- {sig:>8s} {p['unit']:6s} "
           f"{'updated' if p['updated'] else 'held'}")
-print(f"results in {out}/ (reports: replay-correct/report.html, replay-identified/report.html)")
+print(f"results in {out}/ (report.html in each run folder)")
 PY

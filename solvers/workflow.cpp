@@ -37,6 +37,12 @@ DriveMetrics Score(const DriveCase& c, replay::ReplayConfig cfg, const IdentifyO
   m.outage_ds_max_m = r->outage_ds_max_m;
   m.truth_outage_ds_rms_m = r->truth_outage_ds_rms_m;
   m.updates_rejected = r->filter_stats.updates_rejected;
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  for (const auto& oc : r->outages) {
+    const bool scored = oc.gnss_epochs > 0;
+    m.outages.push_back({oc.start_s, oc.length_s, scored ? oc.end_circular_error_m : kNaN,
+                         scored ? oc.max_circular_error_m : kNaN});
+  }
   double v2 = 0;
   int nv = 0;
   for (const auto& oc : r->outages) {
@@ -72,12 +78,6 @@ std::vector<Parameter> Subset(const std::vector<Parameter>& p, ident::ParamClass
   return out;
 }
 
-std::vector<std::string> Names(const std::vector<Parameter>& p) {
-  std::vector<std::string> v;
-  for (const auto& q : p) v.push_back(q.def.name + (q.per_drive ? ":per_drive" : ""));
-  return v;
-}
-
 Expected<SolveResult> RunStage(const Problem& p, const std::string& solver, const IdentifyOptions& o,
                                const std::string& stage) {
   const Eigen::VectorXd u0 = p.StartPoint();
@@ -94,7 +94,14 @@ Expected<SolveResult> RunStage(const Problem& p, const std::string& solver, cons
   return SolveWithNlopt(p, u0, n);
 }
 
+nlohmann::json Finite(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
 nlohmann::json MetricsJson(const DriveMetrics& m) {
+  nlohmann::json outages = nlohmann::json::array();
+  for (const auto& o : m.outages) {
+    outages.push_back({{"start_s", o.start_s}, {"length_s", o.length_s}, {"ds_end_m", Finite(o.ds_end_m)},
+                       {"ds_max_m", Finite(o.ds_max_m)}});
+  }
   return {{"drive", m.drive},
           {"innovation_objective", m.innovation_objective},
           {"rms_position_innovation_m", m.rms_position_innovation_m},
@@ -105,10 +112,9 @@ nlohmann::json MetricsJson(const DriveMetrics& m) {
           {"normalized_innovation_rms", m.normalized_innovation_rms},
           {"whiteness_lag1", m.whiteness_lag1},
           {"truth_outage_ds_rms_m", m.truth_outage_ds_rms_m},
-          {"updates_rejected", m.updates_rejected}};
+          {"updates_rejected", m.updates_rejected},
+          {"outages", outages}};
 }
-
-nlohmann::json Finite(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 nlohmann::json ParamJson(const ParameterResult& p) {
   nlohmann::json j = {{"name", p.name},     {"unit", p.unit},         {"value", p.value},
@@ -168,7 +174,11 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
       evals += p->evaluations();
       replay_s += p->replay_seconds();
       res.interrupted = res.interrupted || s->interrupted;
-      res.stages.push_back({st.stage, ident::ToString(st.kind), Names(st.params), std::move(*s)});
+      // One label per solver coordinate (NAME, or NAME@DRIVE for a per-drive
+      // parameter), so trace.csv has one column per coordinate.
+      std::vector<std::string> labels;
+      for (const auto& c : p->coordinates()) labels.push_back(c.label);
+      res.stages.push_back({st.stage, ident::ToString(st.kind), std::move(labels), std::move(*s)});
     }
     res.rounds = round + 1;
     if (!auto_mode || res.interrupted) break;

@@ -7,9 +7,17 @@ include(GoogleTest)
 set(SINSID_SHARED_DATASETS "${PROJECT_SOURCE_DIR}/../shared/datasets" CACHE PATH "public data sets")
 function(sinsid_add_test name)
   cmake_parse_arguments(A "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  if("validation" IN_LIST A_LABELS AND NOT SINSID_BUILD_VALIDATION)
+    return()  # e.g. the asan preset: CI runs these numerical experiments in Release only
+  endif()
   add_executable(${name} ${A_SOURCES})
   target_link_libraries(${name} PRIVATE ${A_LIBS} GTest::gtest GTest::gtest_main sinsid_flags)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/src)
+  sinsid_use_pch(${name} test)
+  get_filename_component(stage ${CMAKE_CURRENT_SOURCE_DIR} NAME)
+  if(stage IN_LIST SINSID_EIGEN_KERNEL_STAGES)
+    set_target_properties(${name} PROPERTIES SINSID_EIGEN_KERNELS ON)
+  endif()
   target_compile_definitions(${name} PRIVATE
     SINSID_SHARED_DATASETS="${SINSID_SHARED_DATASETS}"
     SINSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -16,6 +16,12 @@ file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/register.cpp CONTENT
 add_executable(sinsid ${CMAKE_CURRENT_SOURCE_DIR}/sinsid/main.cpp ${sinsid_cmd_srcs} ${CMAKE_CURRENT_BINARY_DIR}/register.cpp)
 target_include_directories(sinsid PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/sinsid)
 target_link_libraries(sinsid PRIVATE sinsid::core CLI11::CLI11 sinsid_flags)
+sinsid_use_pch(sinsid exe)
+# Every cmd_*.cpp includes CLI11 (header-only in Debian's 2.1, with
+# namespace-scope validator objects compiled in each translation unit):
+# unity batches compile it twice instead of eleven times (cmd_identify.cpp,
+# which has its own definition, stays separate).
+set_target_properties(sinsid PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 6)
 target_compile_definitions(sinsid PRIVATE SINSID_VERSION="${PROJECT_VERSION}")
 
 # Git commit of the source tree (recorded in qa.json; "unknown" outside git).

@@ -1,13 +1,17 @@
 // sinsid report front end (docs/report.md). Embedded into the HTML by
-// src/report/report.cpp together with uPlot and the run's data. It decodes the
-// data columns, renders every figure of data.figures with uPlot, and writes a
-// machine-readable status into <pre id="sinsid-status"> for the browser test
-// (tests/report/report_browser.sh): figure count, series lengths, errors and
-// the time to the last rendered figure.
+// src/report/report.cpp together with uPlot and the run's data. It lays out
+// the summary and every figure of data.figures, then decodes a figure's data
+// columns and draws it (uPlot for x/y series; canvas for the correlation heat
+// map and parameter intervals; tables) when it comes near the viewport. It
+// writes a machine-readable status into <pre id="sinsid-status"> for the
+// browser test (tests/report/report_browser.sh): figure count, series
+// lengths, errors, the time to the first viewport and to the last figure.
 (function () {
   'use strict';
   const t0 = performance.now();
-  const status = { done: false, figures: 0, expected: 0, omitted: 0, series: [], errors: [], first_ms: null, ready_ms: null, decode_ms: null, figure_ms: {} };
+  // first_ms: the figures in (and one screen below) the first viewport drawn;
+  // ready_ms: every figure drawn (after scrolling, or sinsidRenderAll()).
+  const status = { done: false, visible: false, figures: 0, expected: 0, omitted: 0, series: [], errors: [], layout_ms: null, first_ms: null, ready_ms: null, figure_ms: {}, figure_total_ms: {} };
   const statusEl = document.getElementById('sinsid-status');
   function writeStatus() { statusEl.textContent = JSON.stringify(status); }
   function fail(msg) { status.errors.push(String(msg)); writeStatus(); }
@@ -209,18 +213,20 @@
     const opts = {
       width, height: fig.height || 260,
       scales: {
-        x: { time: false },
+        x: fig.xlog ? { time: false, distr: 3 } : { time: false },
         y: fig.ylog ? { distr: 3 } : ycats ? { range: [-0.5, ycats.length - 0.5] } : {},
       },
       axes: [
-        { label: fig.xlabel },
+        // Bars: one tick per category (outage 1, 2, ...), no fractional ticks.
+        fig.type === 'bars' ? { label: fig.xlabel, splits: (u) => Array.from(cols[fig.series[0].x]), values: (u, v) => v.map(String) }
+          : { label: fig.xlabel },
         { label: fig.ylabel, size: ycats ? 150 : 70,
           splits: ycats ? () => ycats.map((_, i) => i) : undefined,
           values: ycats ? (u, v) => v.map((i) => ycats[i] || '') : undefined },
       ],
       series: [{ label: fig.xlabel }].concat(fig.series.map((s, k) => seriesOpts(s, fig, ns, k))),
       bands: (fig.bands || []).map((b) => ({ series: [b.hi + 1, b.lo + 1], fill: 'rgba(31, 119, 180, 0.15)' })),
-      cursor: fig.type === 'bars' ? { drag: { x: false } } : { sync: { key: 'time' }, drag: { x: true, y: false } },
+      cursor: fig.type === 'bars' ? { drag: { x: false } } : { sync: { key: fig.sync || 'time' }, drag: { x: true, y: false } },
       hooks: {
         draw: [(u) => drawOverlays(u, fig)],
         setScale: [(u, key) => {
@@ -301,7 +307,7 @@
 
   function countFinite(a) { let n = 0; for (let i = 0; i < a.length; i++) if (a[i] === a[i]) n++; return n; }
 
-  function renderTable() {
+  function renderSummary() {
     const t = el('table', { class: 'summary', id: 'summary-table' });
     for (const [k, v] of data.table) {
       const tr = el('tr');
@@ -318,38 +324,243 @@
     return t;
   }
 
-  async function decodeAll(names, wide) {
-    const decoded = await Promise.all(names.map((k) => decodeColumn(data.columns[k], wide.has(k) || data.columns[k].n < 200000)));
-    names.forEach((k, i) => { cols[k] = decoded[i]; });
+  // ---- Column decoding on demand (each column once, shared by figures) --------
+  const wide = new Set();
+  for (const f of data.figures) for (const s of f.series) if (s.x) wide.add(s.x);
+  for (const f of data.figures) for (const m of f.marks || []) wide.add(m.t);
+  const decoding = {};
+  function column(name) {
+    if (!decoding[name]) {
+      const c = data.columns[name];
+      if (!c) throw new Error('column missing from the data: ' + name);
+      // x columns (and small ones) in double precision: time stamps need it.
+      decoding[name] = decodeColumn(c, wide.has(name) || c.n < 200000).then((v) => { cols[name] = v; return v; });
+    }
+    return decoding[name];
+  }
+  function columnsOf(fig) {
+    const names = [];
+    for (const s of fig.series) { if (s.x) names.push(s.x); if (s.y) names.push(s.y); }
+    for (const m of fig.marks || []) names.push(m.t);
+    return [...new Set(names)];
   }
 
+  // ---- Tables, parameter intervals, heat map (no x/y series: not uPlot) -------
+  function makeTable(fig, box) {
+    const t = el('table', { class: 'data' });
+    const thead = el('thead'), hr = el('tr');
+    for (const h of fig.header) hr.appendChild(el('th', null, h));
+    thead.appendChild(hr);
+    t.appendChild(thead);
+    const tb = el('tbody');
+    for (const row of fig.rows) {
+      const tr = el('tr');
+      for (const v of row) tr.appendChild(el('td', null, String(v)));
+      tb.appendChild(tr);
+    }
+    t.appendChild(tb);
+    box.appendChild(t);
+  }
+
+  function fmt(v, d) { return (v === null || v === undefined || v !== v) ? '-' : Number(v).toPrecision(d || 5).replace(/\.?0+(e|$)/, '$1'); }
+
+  // One row per parameter, each with its own scale: factory tick, estimate
+  // +-1 sigma (blue: updated, grey: held), prior +-1 sigma band.
+  function makeParams(fig, box) {
+    const t = el('table', { class: 'data params' });
+    const hr = el('tr');
+    for (const h of ['parameter', 'unit', 'factory', 'field value', 'estimate +- sigma', 'prior +- sigma', 'status', 'interval'])
+      hr.appendChild(el('th', null, h));
+    const thead = el('thead'); thead.appendChild(hr); t.appendChild(thead);
+    const tb = el('tbody');
+    const W = 300, H = 26, dpr = window.devicePixelRatio || 1;
+    for (const p of fig.rows) {
+      const tr = el('tr', { class: p.updated ? 'updated' : 'held' });
+      const sig = typeof p.sigma === 'number' ? p.sigma : null;
+      tr.appendChild(el('td', { class: 'name' }, p.name));
+      tr.appendChild(el('td', null, p.unit));
+      tr.appendChild(el('td', null, fmt(p.factory)));
+      tr.appendChild(el('td', null, fmt(p.value)));
+      tr.appendChild(el('td', null, fmt(p.estimate) + (sig !== null ? ' +- ' + fmt(sig, 3) : ' (sigma undetermined)')));
+      tr.appendChild(el('td', null, p.prior ? fmt(p.prior.value) + ' +- ' + fmt(p.prior.sigma, 3) + ' (' + p.prior.source + ')' : '-'));
+      tr.appendChild(el('td', null, p.updated ? 'updated' : 'held'));
+      const td = el('td');
+      const cv = el('canvas', { width: W * dpr, height: H * dpr });
+      cv.style.width = W + 'px'; cv.style.height = H + 'px';
+      td.appendChild(cv);
+      tr.appendChild(td);
+      tb.appendChild(tr);
+      const vals = [p.factory, p.estimate];
+      if (sig !== null && isFinite(sig)) vals.push(p.estimate - sig, p.estimate + sig);
+      if (p.prior) vals.push(p.prior.value - p.prior.sigma, p.prior.value + p.prior.sigma);
+      let lo = Math.min(...vals), hi = Math.max(...vals);
+      if (!(hi > lo)) { const d = Math.abs(lo) * 0.1 || 1; lo -= d; hi += d; }
+      const pad = (hi - lo) * 0.08; lo -= pad; hi += pad;
+      const ctx = cv.getContext('2d');
+      ctx.scale(dpr, dpr);
+      const X = (v) => 4 + (W - 8) * (v - lo) / (hi - lo), ym = H / 2;
+      ctx.strokeStyle = '#bbb'; ctx.lineWidth = 1;
+      ctx.beginPath(); ctx.moveTo(4, ym); ctx.lineTo(W - 4, ym); ctx.stroke();
+      if (p.prior) {
+        ctx.fillStyle = 'rgba(255, 127, 14, 0.3)';
+        ctx.fillRect(X(p.prior.value - p.prior.sigma), ym - 6, X(p.prior.value + p.prior.sigma) - X(p.prior.value - p.prior.sigma), 12);
+      }
+      const c = p.updated ? '#1f77b4' : '#999';
+      ctx.strokeStyle = c; ctx.lineWidth = 2;
+      if (sig !== null && isFinite(sig)) {
+        ctx.beginPath(); ctx.moveTo(X(p.estimate - sig), ym); ctx.lineTo(X(p.estimate + sig), ym);
+        ctx.moveTo(X(p.estimate - sig), ym - 4); ctx.lineTo(X(p.estimate - sig), ym + 4);
+        ctx.moveTo(X(p.estimate + sig), ym - 4); ctx.lineTo(X(p.estimate + sig), ym + 4);
+        ctx.stroke();
+      }
+      ctx.fillStyle = c;
+      ctx.beginPath(); ctx.arc(X(p.estimate), ym, 4, 0, 2 * Math.PI); ctx.fill();
+      ctx.strokeStyle = '#000'; ctx.lineWidth = 2;
+      ctx.beginPath(); ctx.moveTo(X(p.factory), ym - 9); ctx.lineTo(X(p.factory), ym + 9); ctx.stroke();
+      ctx.fillStyle = '#777'; ctx.font = '9px sans-serif';
+      ctx.textAlign = 'left'; ctx.fillText(fmt(lo, 3), 2, H - 1);
+      ctx.textAlign = 'right'; ctx.fillText(fmt(hi, 3), W - 2, H - 1);
+    }
+    t.appendChild(tb);
+    box.appendChild(t);
+  }
+
+  // Diverging colour scale for rho in [-1, 1]: blue - white - red.
+  function rhoColor(v) {
+    const a = [33, 102, 172], w = [247, 247, 247], b = [178, 24, 43];
+    const t = Math.max(-1, Math.min(1, v)), e = t < 0 ? a : b, f = Math.abs(t);
+    const c = w.map((x, i) => Math.round(x + (e[i] - x) * f));
+    return 'rgb(' + c.join(',') + ')';
+  }
+  function makeHeatmap(fig, box) {
+    const names = fig.names, M = fig.matrix, n = names.length;
+    const dpr = window.devicePixelRatio || 1;
+    const cell = Math.max(16, Math.min(56, Math.floor(560 / n)));
+    const probe = document.createElement('canvas').getContext('2d');
+    probe.font = '12px sans-serif';
+    const labelW = Math.ceil(Math.max(...names.map((s, i) => probe.measureText((i + 1) + '  ' + s).width))) + 10;
+    const top = 22, legendW = 70;
+    const W = labelW + n * cell + legendW, H = top + n * cell + 8;
+    const cv = el('canvas', { width: W * dpr, height: H * dpr, class: 'heatmap' });
+    cv.style.width = W + 'px'; cv.style.height = H + 'px';
+    box.appendChild(cv);
+    const info = el('p', { class: 'note heatinfo' }, 'Move the pointer over a cell.');
+    box.appendChild(info);
+    const ctx = cv.getContext('2d');
+    ctx.scale(dpr, dpr);
+    ctx.font = '12px sans-serif'; ctx.textBaseline = 'middle';
+    for (let i = 0; i < n; i++) {
+      ctx.fillStyle = '#222'; ctx.textAlign = 'right';
+      ctx.fillText((i + 1) + '  ' + names[i], labelW - 6, top + i * cell + cell / 2);
+      ctx.textAlign = 'center';
+      ctx.fillText(String(i + 1), labelW + i * cell + cell / 2, top / 2);
+      for (let k = 0; k < n; k++) {
+        const v = M[i][k], x = labelW + k * cell, y = top + i * cell;
+        ctx.fillStyle = typeof v === 'number' ? rhoColor(v) : '#ddd';
+        ctx.fillRect(x, y, cell - 1, cell - 1);
+        if (cell >= 30 && typeof v === 'number') {
+          ctx.fillStyle = Math.abs(v) > 0.6 ? '#fff' : '#222';
+          ctx.font = '11px sans-serif';
+          ctx.fillText(v.toFixed(2), x + cell / 2, y + cell / 2);
+          ctx.font = '12px sans-serif';
+        }
+      }
+    }
+    // Colour legend.
+    const lx = labelW + n * cell + 16, lh = Math.min(n * cell, 200);
+    for (let j = 0; j < lh; j++) { ctx.fillStyle = rhoColor(1 - 2 * j / (lh - 1)); ctx.fillRect(lx, top + j, 14, 1); }
+    ctx.fillStyle = '#222'; ctx.textAlign = 'left'; ctx.font = '11px sans-serif';
+    ctx.fillText('+1', lx + 18, top + 4); ctx.fillText('0', lx + 18, top + lh / 2); ctx.fillText('-1', lx + 18, top + lh - 4);
+    cv.addEventListener('mousemove', (e) => {
+      const r = cv.getBoundingClientRect();
+      const k = Math.floor((e.clientX - r.left - labelW) / cell), i = Math.floor((e.clientY - r.top - top) / cell);
+      if (i >= 0 && i < n && k >= 0 && k < n) {
+        const v = M[i][k];
+        info.textContent = 'rho(' + names[i] + ', ' + names[k] + ') = ' + (typeof v === 'number' ? v.toFixed(4) : 'undetermined');
+      }
+    });
+  }
+
+  const builders = { xy: makeXyPlot, time: makeTimePlot, bars: makeTimePlot, table: makeTable, params: makeParams, heatmap: makeHeatmap };
   function renderFigure(fig, box) {
+    const tabular = !fig.series.some((s) => s.y);
     for (const s of fig.series) {
-      const n = countFinite(cols[s.y]);
+      const n = tabular ? (s.n || 0) : countFinite(cols[s.y]);
       status.series.push({ figure: fig.id, label: s.label, n });
       if (n === 0) fail('empty series: ' + fig.id + ' / ' + s.label);
     }
     const tf = performance.now();
     box.textContent = '';
-    (fig.type === 'xy' ? makeXyPlot : makeTimePlot)(fig, box);
+    box.style.minHeight = '';
+    const make = builders[fig.type];
+    if (!make) throw new Error('unknown figure type ' + fig.type + ' (' + fig.id + ')');
+    make(fig, box);
     status.figure_ms[fig.id] = Math.round(performance.now() - tf);
-    if (!box.querySelector('canvas')) fail('figure without canvas: ' + fig.id);
+    if (!box.querySelector('canvas') && !box.querySelector('table tbody tr')) fail('figure without content: ' + fig.id);
     status.figures++;
   }
 
-  async function main() {
-    const wide = new Set();
-    for (const f of data.figures) for (const s of f.series) wide.add(s.x);
-    for (const f of data.figures) for (const m of f.marks || []) wide.add(m.t);
-    // Two passes: the light columns first (the page is usable after them),
-    // then the raw-rate signals (inflating ~10^7 values takes a second or
-    // more), whose figures show a placeholder meanwhile.
-    const names = Object.keys(data.columns);
-    const heavy = new Set(names.filter((k) => data.columns[k].n >= 200000));
-    await decodeAll(names.filter((k) => !heavy.has(k)), wide);
-    status.decode_ms = Math.round(performance.now() - t0);
+  // ---- Lazy rendering: a figure's columns are decoded and the figure drawn
+  // when it comes near the viewport (IntersectionObserver), one at a time in
+  // page order, so opening the report costs only what is on screen; the
+  // raw-rate signals (10^6-10^7 values each) are decoded when scrolled to.
+  const queue = [], queued = new Set();
+  let running = false, rendered = 0, firstBatch = null;
+  const allDone = [];
+  function enqueue(item) {
+    if (queued.has(item.fig.id)) return;
+    queued.add(item.fig.id);
+    queue.push(item);
+    queue.sort((a, b) => a.order - b.order);
+    pump();
+  }
+  async function pump() {
+    if (running) return;
+    running = true;
+    try {
+      while (queue.length) {
+        const item = queue.shift();
+        const tq = performance.now();
+        try {
+          await Promise.all(columnsOf(item.fig).map(column));
+          renderFigure(item.fig, item.box);
+          status.figure_total_ms[item.fig.id] = Math.round(performance.now() - tq);  // decode + draw
+        } catch (e) {
+          fail('figure ' + item.fig.id + ' failed: ' + ((e && e.stack) || e));
+        }
+        rendered++;
+        writeStatus();
+        if (firstBatch && firstBatch.has(item.fig.id)) {
+          firstBatch.delete(item.fig.id);
+          if (firstBatch.size === 0) { status.first_ms = Math.round(performance.now() - t0); status.visible = true; writeStatus(); }
+        }
+        if (rendered === data.figures.length) {
+          status.ready_ms = Math.round(performance.now() - t0);
+          status.done = true;
+          writeStatus();
+          allDone.forEach((r) => r());
+        }
+        await new Promise((r) => setTimeout(r, 0));  // let it paint
+      }
+    } finally {
+      running = false;
+    }
+  }
+  let items = [];
+  // Render everything (the browser test, printing): resolves when all are drawn.
+  window.sinsidRenderAll = function () {
+    return new Promise((resolve) => {
+      if (rendered === data.figures.length) { resolve(); return; }
+      allDone.push(resolve);
+      // Start every column's inflate at once (the streams overlap), then draw in page order.
+      for (const it of items) columnsOf(it.fig).forEach(column);
+      items.forEach(enqueue);
+    });
+  };
+
+  function main() {
     document.getElementById('loading').remove();
-    root.appendChild(renderTable());
+    root.appendChild(renderSummary());
     const nav = el('nav', { class: 'toc' });
     root.appendChild(nav);
     status.expected = data.figures.length;
@@ -363,42 +574,55 @@
       root.appendChild(box);
     }
     let group = null;
-    const later = [];
-    for (const fig of data.figures) {
+    data.figures.forEach((fig, order) => {
       if (fig.group !== group) {
         group = fig.group;
         const h = el('h2', { id: 'g-' + group.replace(/\W+/g, '-') }, group);
         root.appendChild(h);
-        const a = el('a', { href: '#' + h.id }, group);
-        nav.appendChild(a);
+        nav.appendChild(el('a', { href: '#' + h.id }, group));
       }
       const figure = el('figure', { id: 'fig-' + fig.id, 'data-figure': fig.id });
       figure.appendChild(el('figcaption', null, (fig.paper ? fig.paper + ' (paper). ' : '') + fig.title));
       const box = el('div', { class: 'plot' });
+      // Reserve the figure's height so that the layout does not jump.
+      const w = plotWidth(root);
+      const h = fig.type === 'xy' ? (fig.height || Math.min(640, Math.round(w * 0.6))) :
+        fig.type === 'table' || fig.type === 'params' ? 28 * (fig.rows.length + 1) :
+        fig.type === 'heatmap' ? 22 + fig.names.length * Math.max(16, Math.min(56, Math.floor(560 / fig.names.length))) + 30 :
+        (fig.height || 260);
+      box.style.minHeight = (h + 40) + 'px';
+      const heavy = columnsOf(fig).some((k) => data.columns[k] && data.columns[k].n >= 200000);
+      box.appendChild(el('p', { class: 'pending' }, heavy ? 'Decoding the full-rate signal...' : 'Drawing...'));
       figure.appendChild(box);
       if (fig.note) figure.appendChild(el('p', { class: 'note' }, fig.note));
       root.appendChild(figure);
-      const needs = fig.series.flatMap((s) => [s.x, s.y]).concat((fig.marks || []).map((m) => m.t));
-      if (needs.some((k) => heavy.has(k))) {
-        box.appendChild(el('p', { class: 'pending' }, 'Decoding the full-rate signal...'));
-        later.push([fig, box]);
-      } else {
-        renderFigure(fig, box);
-      }
-    }
+      items.push({ fig, box, order, figure });
+    });
     const foot = el('footer');
     foot.appendChild(el('p', null, 'Generated by ' + data.footer.tool + ' from ' + data.footer.run_dir + '.'));
     foot.appendChild(el('p', null, 'Charts: uPlot ' + data.footer.uplot_version + ', ' + data.footer.uplot_license +
-      ' (https://github.com/leeoniya/uPlot), embedded. Drag to zoom (full resolution when zoomed in), double-click to reset.'));
+      ' (https://github.com/leeoniya/uPlot), embedded. Drag to zoom (full resolution when zoomed in), double-click to reset. ' +
+      'Figures are decoded and drawn when they scroll into view.'));
     root.appendChild(foot);
-    status.first_ms = Math.round(performance.now() - t0);
+    status.layout_ms = Math.round(performance.now() - t0);
     writeStatus();
-    await new Promise((r) => setTimeout(r, 0));  // let the first figures paint
-    await decodeAll([...heavy], wide);
-    for (const [fig, box] of later) renderFigure(fig, box);
-    status.ready_ms = Math.round(performance.now() - t0);
-    status.done = true;
-    writeStatus();
+    const byFigure = new Map(items.map((it) => [it.figure, it]));
+    // Prefetch one viewport height ahead so that scrolling finds them drawn.
+    const io = new IntersectionObserver((entries) => {
+      const now = [];
+      for (const e of entries) {
+        if (!e.isIntersecting) continue;
+        io.unobserve(e.target);
+        now.push(byFigure.get(e.target));
+      }
+      if (firstBatch === null) {
+        firstBatch = new Set(now.map((it) => it.fig.id));
+        if (firstBatch.size === 0) { status.first_ms = Math.round(performance.now() - t0); status.visible = true; writeStatus(); }
+      }
+      now.forEach(enqueue);
+    }, { rootMargin: '100% 0px 100% 0px' });
+    items.forEach((it) => io.observe(it.figure));
+    if (!data.figures.length) { status.first_ms = status.ready_ms = Math.round(performance.now() - t0); status.done = status.visible = true; writeStatus(); }
   }
-  main().catch((e) => { fail('render failed: ' + ((e && e.stack) || e)); });
+  try { main(); } catch (e) { fail('render failed: ' + ((e && e.stack) || e)); }
 })();

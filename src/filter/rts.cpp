@@ -18,29 +18,43 @@ Status RtsRecorderT<N>::Smooth(const earth::Ellipsoid& ell, Smoothed* out) const
   out->nav.resize(K);
   out->dx.resize(K);
   out->sigma.resize(K);
-  VecN s = VecN::Zero();               // smoothed error at k+1 w.r.t. its corrected nominal
-  MatN Ps = steps_[K - 1].P_post;      // P_k+1|N
+  // The backward pass runs once per replay, not per sample: it works on
+  // dynamic-size workspaces allocated once here (one set of N x N kernels to
+  // compile instead of four fixed-size ones, which cost ~1 min of build time
+  // each under the sanitizers).
+  using MatX = Eigen::MatrixXd;
+  using VecX = Eigen::VectorXd;
+  VecX s = VecX::Zero(N);                // smoothed error at k+1 w.r.t. its corrected nominal
+  MatX Ps = steps_[K - 1].P_post;        // P_k+1|N
+  MatX Ct(N, N), dP(N, N), tmp(N, N), Pn(N, N);
+  VecX su(N);
+  Eigen::LDLT<MatX> ldlt(N);
   out->t_ns[K - 1] = steps_[K - 1].t_ns;
   out->nav[K - 1] = steps_[K - 1].nav_post;
-  out->dx[K - 1] = s;
-  out->sigma[K - 1] = Ps.diagonal().cwiseSqrt();
+  out->dx[K - 1] = VecN::Zero();
+  out->sigma[K - 1] = steps_[K - 1].P_post.diagonal().cwiseSqrt();
   for (size_t k = K - 1; k-- > 0;) {
     const Step& cur = steps_[k];
     const Step& nxt = steps_[k + 1];
-    Eigen::LDLT<MatN> ldlt(nxt.P_pred);
+    ldlt.compute(nxt.P_pred);
     if (ldlt.info() != Eigen::Success || !ldlt.isPositive())
       return Error{ErrorCode::kNumerical, "", static_cast<int64_t>(k + 1), "P_pred", "not positive definite"};
     // C' = P_k+1|k^-1 Phi_k+1 P_k|k
-    const MatN Ct = ldlt.solve(nxt.Phi * cur.P_post);
-    const MatN C = Ct.transpose();
-    s = C * (s + nxt.u);
-    Ps = cur.P_post + C * (Ps - nxt.P_pred) * Ct;
-    Ps = 0.5 * (Ps + Ps.transpose()).eval();
+    tmp.noalias() = nxt.Phi * cur.P_post;
+    Ct = ldlt.solve(tmp);
+    su = s + nxt.u;
+    s.noalias() = Ct.transpose() * su;
+    dP = Ps - nxt.P_pred;
+    tmp.noalias() = Ct.transpose() * dP;
+    Pn = cur.P_post;
+    Pn.noalias() += tmp * Ct;
+    Ps = 0.5 * (Pn + Pn.transpose());
     out->t_ns[k] = cur.t_ns;
     ins::NavState nav = cur.nav_post;
-    EskfT<N>::ApplyNavCorrection(ell, s, &nav);
+    const VecN s_fixed = s;
+    EskfT<N>::ApplyNavCorrection(ell, s_fixed, &nav);
     out->nav[k] = nav;
-    out->dx[k] = s;
+    out->dx[k] = s_fixed;
     out->sigma[k] = Ps.diagonal().cwiseMax(0.0).cwiseSqrt();
   }
   return {};

@@ -30,7 +30,7 @@ Expected<size_t> CsvTable::Find(const std::string& name) const {
 Expected<CsvTable> ReadCsv(const std::string& path, const std::vector<std::string>& required,
                            const std::vector<std::string>& text_columns) {
   std::ifstream in(path);
-  if (!in) return IoError(path, "missing or unreadable (expected in a replay output folder)");
+  if (!in) return IoError(path, "missing or unreadable (expected in the run output folder)");
   CsvTable t;
   t.path = path;
   std::string line;

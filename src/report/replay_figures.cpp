@@ -57,8 +57,6 @@ json Series(const std::string& label, const std::string& x, const std::string& y
   if (dashed) s["dash"] = true;
   return s;
 }
-FigureResult Omit(std::string why) { return FigureResult{std::nullopt, std::move(why)}; }
-FigureResult Show(json f) { return FigureResult{std::move(f), {}}; }
 
 bool InOutage(const ReplayRun& r, double t) {
   for (const auto& [a, b] : r.outages_s) {

@@ -31,6 +31,24 @@ Status ColumnStore::AddEncoded(const std::string& name, nlohmann::json encoded) 
 size_t ColumnStore::Size(const std::string& name) const {
   return Has(name) ? cols_.at(name).value("n", size_t{0}) : 0;
 }
+
+FigureResult Omit(std::string why) { return FigureResult{std::nullopt, std::move(why)}; }
+FigureResult Show(nlohmann::json f) { return FigureResult{std::move(f), {}}; }
+
+nlohmann::json FigureSpec(const std::string& id, const std::string& type, const std::string& title,
+                          const std::string& xlabel, const std::string& ylabel, const std::string& note) {
+  json f = {{"id", id}, {"type", type}, {"title", title}, {"paper", ""}, {"xlabel", xlabel}, {"ylabel", ylabel},
+            {"series", json::array()}, {"shade_outages", false}};
+  if (!note.empty()) f["note"] = note;
+  return f;
+}
+nlohmann::json SeriesSpec(const std::string& label, const std::string& x, const std::string& y, const std::string& color,
+                          bool points, bool dashed) {
+  json s = {{"label", label}, {"x", x}, {"y", y}, {"color", color}};
+  if (points) s["points"] = true;
+  if (dashed) s["dash"] = true;
+  return s;
+}
 }  // namespace internal
 
 namespace {
@@ -111,24 +129,118 @@ Expected<std::string> FindWebDir(const std::string& override_dir) {
   return dir;
 }
 
-Status WriteReport(const std::string& run_dir, const std::string& out_html, const ReportOptions& opt, ReportInfo* info) {
-  if (!fs::is_directory(run_dir)) return IoError(run_dir, "not a folder (expected a sinsid run output folder)");
-  if (fs::exists(out_html) && !opt.overwrite) {
-    return Error{ErrorCode::kBadUsage, out_html, 0, {}, "exists; refusing to overwrite (use --force)"};
+namespace {
+
+// Build every figure of a registry; series with no finite value are dropped,
+// a figure left empty (or one that cannot be drawn) is listed as not shown.
+template <class Run>
+Status BuildFigures(const std::vector<internal::FigureDefT<Run>>& defs, const Run& run, internal::ColumnStore& cols,
+                    json* figures, json* omitted, ReportInfo* info) {
+  for (const auto& def : defs) {
+    auto r = def.build(run, cols);
+    if (!r) return r.error();
+    if (!r->spec) {
+      omitted->push_back({{"id", def.id}, {"title", def.title}, {"reason", r->omitted_reason}});
+      info->omitted.push_back(def.id + ": " + r->omitted_reason);
+      continue;
+    }
+    json f = *r->spec;
+    json kept = json::array();
+    std::vector<int> new_index;  // old series index -> kept index, -1 dropped
+    for (const auto& s : f["series"]) {
+      // Series of the table-like types carry their own row count ("n").
+      const bool ok = s.contains("y") ? (cols.json().contains(s["y"].get<std::string>()) &&
+                                         cols.json()[s["y"].get<std::string>()].value("f", 0) > 0)
+                                      : s.value("n", 0) > 0;
+      new_index.push_back(ok ? static_cast<int>(kept.size()) : -1);
+      if (ok) kept.push_back(s);
+    }
+    if (f.contains("bands")) {  // bands refer to series by index: remap, drop those that lost a side
+      json bands = json::array();
+      for (const auto& b : f["bands"]) {
+        const int hi = new_index.at(b["hi"].get<size_t>()), lo = new_index.at(b["lo"].get<size_t>());
+        if (hi >= 0 && lo >= 0) bands.push_back({{"hi", hi}, {"lo", lo}});
+      }
+      f["bands"] = bands;
+    }
+    if (kept.empty()) {
+      omitted->push_back({{"id", def.id}, {"title", def.title}, {"reason", "no finite values in the run's data"}});
+      info->omitted.push_back(def.id + ": no finite values");
+      continue;
+    }
+    f["series"] = std::move(kept);
+    f["group"] = def.group;
+    figures->push_back(std::move(f));
   }
-  const fs::path dir(run_dir);
-  if (!fs::exists(dir / "summary.json")) {
-    return IoError((dir / "summary.json").string(), "missing: not a sinsid run output folder (replay writes summary.json)");
+  info->figures = static_cast<int>(figures->size());
+  return {};
+}
+
+json HashRows(const fs::path& dir, const std::vector<std::string>& files) {
+  json hashes = json::array();
+  for (const auto& f : files) {
+    auto h = Sha256File((dir / f).string());
+    if (h) hashes.push_back({f, *h});
   }
-  auto summary = ReadJson((dir / "summary.json").string());
-  if (!summary) return summary.error();
-  const std::string schema = summary->is_object() ? summary->value("schema", std::string()) : std::string();
-  if (schema != "sinsid-replay-summary/1") {
-    // Identification and Allan folders get their own figure lists (registry in
-    // report_internal.hpp); until then they are named, not silently mis-drawn.
-    return BadInput((dir / "summary.json").string(), 0, "schema",
-                    "'" + schema + "': only replay output folders (sinsid-replay-summary/1) are supported so far");
+  return hashes;
+}
+
+// The one HTML file: data, uPlot and the front end inline, a strict CSP.
+Status WriteHtml(json data, const std::string& web_dir, const std::string& out_html, ReportInfo* local) {
+  std::string data_text = data.dump();
+  // "</" inside a JSON string could close the <script> element: escape it.
+  for (size_t p = 0; (p = data_text.find("</", p)) != std::string::npos; p += 3) data_text.replace(p, 2, "<\\/");
+
+  const fs::path wd(web_dir);
+  auto ujs = ReadText((wd / "node_modules/uplot/dist/uPlot.iife.min.js").string(), "");
+  auto ucss = ReadText((wd / "node_modules/uplot/dist/uPlot.min.css").string(), "");
+  auto rjs = ReadText((wd / "report.js").string(), "");
+  auto rcss = ReadText((wd / "report.css").string(), "");
+  for (auto* t : {&ujs, &ucss, &rjs, &rcss}) {
+    if (!*t) return t->error();
   }
+  if (Status s = CheckInline(*ujs, (wd / "node_modules/uplot/dist/uPlot.iife.min.js").string(), "script"); !s) return s;
+  if (Status s = CheckInline(*rjs, (wd / "report.js").string(), "script"); !s) return s;
+  if (Status s = CheckInline(*ucss + *rcss, (wd / "report.css").string(), "style"); !s) return s;
+
+  const std::string title = data["title"].get<std::string>();
+  std::string html;
+  html.reserve(data_text.size() + ujs->size() + 65536);
+  html += "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n";
+  // No request may leave the file: everything is inline, nothing else is allowed.
+  html += "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; script-src 'unsafe-inline'; "
+          "style-src 'unsafe-inline'; img-src data:\">\n";
+  html += "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n";
+  html += "<title>" + Escape(title) + "</title>\n";
+  html += "<style>\n" + *ucss + "\n" + *rcss + "\n</style>\n</head>\n<body>\n";
+  html += "<div id=\"report\"><h1>" + Escape(title) + "</h1><p id=\"loading\">Loading data...</p></div>\n";
+  html += "<pre id=\"sinsid-status\" hidden>{\"done\":false}</pre>\n";
+  html += "<script id=\"sinsid-data\" type=\"application/json\">" + data_text + "</script>\n";
+  html += "<script>\n" + *ujs + "\n</script>\n";
+  html += "<script>\n" + *rjs + "\n</script>\n</body>\n</html>\n";
+
+  const fs::path tmp = fs::path(out_html + ".tmp");
+  {
+    std::ofstream out(tmp, std::ios::binary);
+    if (!out) return IoError(out_html, "cannot write");
+    out << html;
+    if (!out) return IoError(out_html, "write failed");
+  }
+  std::error_code ec;
+  fs::rename(tmp, out_html, ec);
+  if (ec) return IoError(out_html, "cannot move the finished report into place: " + ec.message());
+  local->html_bytes = static_cast<int64_t>(html.size());
+  return {};
+}
+
+json Footer(const ReportInfo& local, const ReportOptions& opt, const fs::path& dir) {
+  return {{"uplot_version", local.uplot_version}, {"uplot_license", "MIT (c) Leon Sorokin"},
+          {"tool", "sinsid " + opt.tool_version}, {"run_dir", fs::absolute(dir).lexically_normal().string()}};
+}
+
+Status WriteReplayReport(const fs::path& dir, json summary, const std::string& out_html,
+                         const ReportOptions& opt, ReportInfo* local) {
+  const std::string run_dir = dir.string();
   // Name every missing file at once.
   std::string missing;
   for (const char* f : {"nav.csv", "sensor_estimates.csv", "innovations.csv", "faults.csv", "config.resolved.json"}) {
@@ -136,12 +248,9 @@ Status WriteReport(const std::string& run_dir, const std::string& out_html, cons
   }
   if (!missing.empty()) return IoError(run_dir, "incomplete replay output folder: missing " + missing);
 
-  auto web = FindWebDir(opt.web_dir);
-  if (!web) return web.error();
-
   internal::ReplayRun run;
   run.dir = run_dir;
-  run.summary = std::move(*summary);
+  run.summary = std::move(summary);
   auto cfgj = ReadJson((dir / "config.resolved.json").string());
   if (!cfgj) return cfgj.error();
   run.config = *cfgj;
@@ -196,102 +305,130 @@ Status WriteReport(const std::string& run_dir, const std::string& out_html, cons
     }
   }
 
-  // Figures from the registry.
+  // The front end is looked up after the run's files are checked.
+  auto web = FindWebDir(opt.web_dir);
+  if (!web) return web.error();
+  local->uplot_version = UplotVersion(*web);
   internal::ColumnStore cols;
   json figures = json::array(), omitted = json::array();
-  ReportInfo local;
-  for (const auto& def : internal::ReplayFigures()) {
-    auto r = def.build(run, cols);
-    if (!r) return r.error();
-    if (r->spec) {
-      json f = *r->spec;
-      // Never an empty series: drop those without a finite value (e.g. no
-      // rejected update), and the figure when nothing is left.
-      json kept = json::array();
-      for (const auto& s : f["series"]) {
-        if (cols.json().contains(s["y"].get<std::string>()) && cols.json()[s["y"].get<std::string>()].value("f", 0) > 0) {
-          kept.push_back(s);
-        } else if (f.contains("bands")) {
-          f.erase("bands");  // band indices would no longer match
-        }
-      }
-      if (kept.empty()) {
-        omitted.push_back({{"id", def.id}, {"title", def.title}, {"reason", "no finite values in the run's data"}});
-        local.omitted.push_back(std::string(def.id) + ": no finite values");
-        continue;
-      }
-      f["series"] = std::move(kept);
-      f["group"] = def.group;
-      figures.push_back(std::move(f));
-    } else {
-      omitted.push_back({{"id", def.id}, {"title", def.title}, {"reason", r->omitted_reason}});
-      local.omitted.push_back(std::string(def.id) + ": " + r->omitted_reason);
-    }
-  }
-  local.figures = static_cast<int>(figures.size());
-  local.uplot_version = UplotVersion(*web);
-
+  if (Status s = BuildFigures(internal::ReplayFigures(), run, cols, &figures, &omitted, local); !s) return s;
   json data;
   data["schema"] = "sinsid-report-data/1";
   data["kind"] = "replay";
   data["title"] = "sinsid replay report: " + run.summary["drive"].value("name", std::string("?"));
   data["table"] = internal::ReplaySummaryTable(run, opt.tool_version);
-  json hashes = json::array();
-  for (const char* f : {"summary.json", "config.resolved.json", "nav.csv"}) {
-    auto h = Sha256File((dir / f).string());
-    if (h) hashes.push_back({f, *h});
-  }
-  data["hashes"] = hashes;
+  data["hashes"] = HashRows(dir, {"summary.json", "config.resolved.json", "nav.csv"});
   json ow = json::array();
   for (const auto& [a, b] : run.outages_s) ow.push_back({a, b});
   data["outages"] = ow;
   data["figures"] = std::move(figures);
   data["omitted"] = std::move(omitted);
   data["columns"] = cols.json();
-  data["footer"] = {{"uplot_version", local.uplot_version}, {"uplot_license", "MIT (c) Leon Sorokin"},
-                    {"tool", "sinsid " + opt.tool_version}, {"run_dir", fs::absolute(dir).lexically_normal().string()}};
-  std::string data_text = data.dump();
-  // "</" inside a JSON string could close the <script> element: escape it.
-  for (size_t p = 0; (p = data_text.find("</", p)) != std::string::npos; p += 3) data_text.replace(p, 2, "<\\/");
+  data["footer"] = Footer(*local, opt, dir);
+  return WriteHtml(std::move(data), *web, out_html, local);
+}
 
-  const fs::path wd(*web);
-  auto ujs = ReadText((wd / "node_modules/uplot/dist/uPlot.iife.min.js").string(), "");
-  auto ucss = ReadText((wd / "node_modules/uplot/dist/uPlot.min.css").string(), "");
-  auto rjs = ReadText((wd / "report.js").string(), "");
-  auto rcss = ReadText((wd / "report.css").string(), "");
-  for (auto* t : {&ujs, &ucss, &rjs, &rcss}) {
-    if (!*t) return t->error();
+Status WriteIdentifyReport(const fs::path& dir, const std::string& out_html,
+                           const ReportOptions& opt, ReportInfo* local) {
+  auto run = internal::ReadIdentifyRun(dir.string());
+  if (!run) return run.error();
+  run->to_value = opt.solver_to_value;
+  // The front end is looked up after the run's files are checked.
+  auto web = FindWebDir(opt.web_dir);
+  if (!web) return web.error();
+  local->uplot_version = UplotVersion(*web);
+  internal::ColumnStore cols;
+  json figures = json::array(), omitted = json::array();
+  if (Status s = BuildFigures(internal::IdentifyFigures(*run), *run, cols, &figures, &omitted, local); !s) return s;
+  json data;
+  data["schema"] = "sinsid-report-data/1";
+  data["kind"] = "identify";
+  std::string drives;
+  for (const auto& m : run->qa["metrics"]["before"]) {
+    drives += (drives.empty() ? "" : ", ") + fs::path(m.value("drive", std::string("?"))).filename().string();
   }
-  if (Status s = CheckInline(*ujs, (wd / "node_modules/uplot/dist/uPlot.iife.min.js").string(), "script"); !s) return s;
-  if (Status s = CheckInline(*rjs, (wd / "report.js").string(), "script"); !s) return s;
-  if (Status s = CheckInline(*ucss + *rcss, (wd / "report.css").string(), "style"); !s) return s;
+  data["title"] = "sinsid identification report: " + (drives.empty() ? dir.filename().string() : drives);
+  data["table"] = internal::IdentifySummaryTable(*run, opt.tool_version);
+  data["hashes"] = HashRows(dir, {"qa.json", "calibration.json", "trace.csv"});
+  data["outages"] = json::array();
+  data["figures"] = std::move(figures);
+  data["omitted"] = std::move(omitted);
+  data["columns"] = cols.json();
+  data["footer"] = Footer(*local, opt, dir);
+  return WriteHtml(std::move(data), *web, out_html, local);
+}
 
-  std::string html;
-  html.reserve(data_text.size() + ujs->size() + 65536);
-  html += "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n";
-  // No request may leave the file: everything is inline, nothing else is allowed.
-  html += "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; script-src 'unsafe-inline'; "
-          "style-src 'unsafe-inline'; img-src data:\">\n";
-  html += "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n";
-  html += "<title>" + Escape(data["title"].get<std::string>()) + "</title>\n";
-  html += "<style>\n" + *ucss + "\n" + *rcss + "\n</style>\n</head>\n<body>\n";
-  html += "<div id=\"report\"><h1>" + Escape(data["title"].get<std::string>()) + "</h1><p id=\"loading\">Loading data...</p></div>\n";
-  html += "<pre id=\"sinsid-status\" hidden>{\"done\":false}</pre>\n";
-  html += "<script id=\"sinsid-data\" type=\"application/json\">" + data_text + "</script>\n";
-  html += "<script>\n" + *ujs + "\n</script>\n";
-  html += "<script>\n" + *rjs + "\n</script>\n</body>\n</html>\n";
-
-  const fs::path tmp = fs::path(out_html + ".tmp");
-  {
-    std::ofstream out(tmp, std::ios::binary);
-    if (!out) return IoError(out_html, "cannot write");
-    out << html;
-    if (!out) return IoError(out_html, "write failed");
+Status WriteAllanReport(const fs::path& dir, const std::string& out_html,
+                        const ReportOptions& opt, ReportInfo* local) {
+  auto run = internal::ReadAllanRun(dir.string());
+  if (!run) return run.error();
+  // The front end is looked up after the run's files are checked.
+  auto web = FindWebDir(opt.web_dir);
+  if (!web) return web.error();
+  local->uplot_version = UplotVersion(*web);
+  internal::ColumnStore cols;
+  json figures = json::array(), omitted = json::array();
+  if (Status s = BuildFigures(internal::AllanFigures(*run), *run, cols, &figures, &omitted, local); !s) return s;
+  json data;
+  data["schema"] = "sinsid-report-data/1";
+  data["kind"] = "allan";
+  std::string inputs;
+  for (const auto& i : run->allan.value("inputs", json::array())) {
+    if (i.is_string()) inputs += (inputs.empty() ? "" : ", ") + fs::path(i.get<std::string>()).filename().string();
   }
-  std::error_code ec;
-  fs::rename(tmp, out_html, ec);
-  if (ec) return IoError(out_html, "cannot move the finished report into place: " + ec.message());
-  local.html_bytes = static_cast<int64_t>(html.size());
+  data["title"] = "sinsid Allan report: " + (inputs.empty() ? dir.filename().string() : inputs);
+  data["table"] = internal::AllanSummaryTable(*run, opt.tool_version);
+  std::vector<std::string> files = {"allan.json"};
+  for (const auto& c : run->channels) files.push_back("allan_" + c.name + ".csv");
+  data["hashes"] = HashRows(dir, files);
+  data["outages"] = json::array();
+  data["figures"] = std::move(figures);
+  data["omitted"] = std::move(omitted);
+  data["columns"] = cols.json();
+  data["footer"] = Footer(*local, opt, dir);
+  return WriteHtml(std::move(data), *web, out_html, local);
+}
+
+}  // namespace
+
+Status WriteReport(const std::string& run_dir, const std::string& out_html, const ReportOptions& opt, ReportInfo* info) {
+  if (!fs::is_directory(run_dir)) return IoError(run_dir, "not a folder (expected a sinsid run output folder)");
+  if (fs::exists(out_html) && !opt.overwrite) {
+    return Error{ErrorCode::kBadUsage, out_html, 0, {}, "exists; refusing to overwrite (use --force)"};
+  }
+  const fs::path dir(run_dir);
+  // The kind of run from the files it wrote: replay summary.json, identify
+  // qa.json/calibration.json/trace.csv, allan allan.json.
+  enum class Kind { kReplay, kIdentify, kAllan } kind;
+  if (fs::exists(dir / "summary.json")) {
+    kind = Kind::kReplay;
+  } else if (fs::exists(dir / "qa.json") || fs::exists(dir / "calibration.json") || fs::exists(dir / "trace.csv")) {
+    kind = Kind::kIdentify;
+  } else if (fs::exists(dir / "allan.json")) {
+    kind = Kind::kAllan;
+  } else {
+    return IoError(run_dir, "not a sinsid run output folder: no summary.json (replay), qa.json + calibration.json + "
+                            "trace.csv (identify) or allan.json (allan)");
+  }
+  std::optional<json> summary;
+  if (kind == Kind::kReplay) {
+    auto s = ReadJson((dir / "summary.json").string());
+    if (!s) return s.error();
+    const std::string schema = s->is_object() ? s->value("schema", std::string()) : std::string();
+    if (schema != "sinsid-replay-summary/1") {
+      return BadInput((dir / "summary.json").string(), 0, "schema",
+                      "'" + schema + "': not a replay summary this report knows (sinsid-replay-summary/1)");
+    }
+    summary = std::move(*s);
+  }
+  ReportInfo local;
+  Status st;
+  switch (kind) {
+    case Kind::kReplay: st = WriteReplayReport(dir, std::move(*summary), out_html, opt, &local); break;
+    case Kind::kIdentify: st = WriteIdentifyReport(dir, out_html, opt, &local); break;
+    case Kind::kAllan: st = WriteAllanReport(dir, out_html, opt, &local); break;
+  }
+  if (!st) return st;
   if (info) *info = std::move(local);
   return {};
 }

@@ -6,3 +6,5 @@ if(SINSID_PYTHON3_REPORT)
            $<TARGET_FILE:sinsid> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_scratch/report_browser)
   set_tests_properties(report_browser PROPERTIES LABELS unit SKIP_RETURN_CODE 77 TIMEOUT 120)
 endif()
+# Readers and figure builders of identify / Allan folders (bad input named).
+sinsid_add_test(test_report SOURCES test_report.cpp LIBS sinsid_report sinsid_noise LABELS unit)

@@ -3,12 +3,17 @@
 (python3 stdlib only: a minimal WebSocket client) and check it.
 
 Fails (exit 1) on: any console error or exception, any request that is not
-the file itself (or data:), a figure missing from the page, an empty series,
-or no "done" status within the time limit. Prints JSON with the open time
-(navigation start to the last figure rendered, wall clock) and the status.
+the file itself (or data:), a figure missing from the page or without content
+(chart canvas or table rows), an empty series, or no "done" status within the
+time limit. Figures are drawn lazily when scrolled into view: the open time
+is navigation start to the first viewport drawn (wall clock); then every
+figure is forced (window.sinsidRenderAll()) and checked. Prints JSON with
+both times and the status.
 
-usage: check_report.py CHROMIUM REPORT.html PROFILE_DIR [--screenshot PNG]
-       [--expect-figures N] [--max-open-s S] [--width W]
+usage: check_report.py CHROMIUM PROFILE_DIR REPORT.html[:MIN_FIGURES]... [--screenshot PNG]
+       [--max-open-s S] [--width W]
+Several reports are checked one after the other in one browser (one start-up);
+--screenshot is of the first one. Exit 1 if any report has a problem.
 """
 import argparse, base64, json, os, re, socket, struct, subprocess, sys, time, urllib.request
 
@@ -79,25 +84,118 @@ class Ws:
         return r.get("result", {}).get("value")
 
 
+def check_one(ws, a, report, min_figures, screenshot):
+    """Open one report in the page and return (result dict, problems)."""
+    url = "file://" + os.path.abspath(report)
+    ws.events = []
+    t0 = time.time()
+    ws.send("Page.navigate", {"url": url})
+    status = None
+    open_s = None
+
+    def poll(key):
+        nonlocal status
+        while time.time() - t0 < a.timeout_s:
+            txt = ws.evaluate("(document.getElementById('sinsid-status')||{}).textContent || ''")
+            if txt:
+                status = json.loads(txt)
+                if status.get(key) or status.get("errors"):
+                    return True
+            time.sleep(0.02)
+        return False
+
+    # Open time: navigation start to the first viewport drawn (the figures
+    # further down are decoded and drawn when scrolled to).
+    if poll("visible"):
+        open_s = time.time() - t0
+    # Optional: latency of a lazily drawn figure when the reader scrolls to it.
+    scroll = None
+    if a.scroll_to and status and status.get("visible"):
+        ts = time.time()
+        ws.evaluate(f"document.getElementById('fig-{a.scroll_to}').scrollIntoView()")
+        while time.time() - ts < a.timeout_s:
+            txt = ws.evaluate("(document.getElementById('sinsid-status')||{}).textContent || ''")
+            if a.scroll_to in json.loads(txt).get("figure_total_ms", {}):
+                scroll = {"figure": a.scroll_to, "drawn_s": round(time.time() - ts, 3),
+                          "page_ms": json.loads(txt)["figure_total_ms"][a.scroll_to]}
+                break
+            time.sleep(0.02)
+    # Then every figure, forced (as scrolling through the whole page would).
+    t1 = time.time()
+    if status and status.get("visible") and not status.get("errors"):
+        ws.send("Runtime.evaluate", {"expression": "window.sinsidRenderAll()", "awaitPromise": False})
+        poll("done")
+    all_s = time.time() - t0
+    force_s = time.time() - t1
+    problems = []
+    # Events: console errors, exceptions, log errors, requests.
+    for e in ws.events:
+        m, p = e.get("method"), e.get("params", {})
+        if m == "Runtime.consoleAPICalled" and p.get("type") in ("error", "assert"):
+            problems.append("console error: " + " ".join(str(x.get("value", x.get("description"))) for x in p.get("args", [])))
+        elif m == "Runtime.exceptionThrown":
+            problems.append("exception: " + json.dumps(p.get("exceptionDetails", {}))[:500])
+        elif m == "Log.entryAdded" and p.get("entry", {}).get("level") == "error":
+            problems.append("log error: " + p["entry"].get("text", ""))
+        elif m == "Network.requestWillBeSent":
+            u = p.get("request", {}).get("url", "")
+            if u != url and not u.startswith("data:"):
+                problems.append("request leaving the file: " + u)
+    if status is None or not status.get("done"):
+        problems.append(f"report did not finish rendering within {a.timeout_s} s: {status}")
+    else:
+        problems += status.get("errors", [])
+        if status["figures"] != status["expected"]:
+            problems.append(f"rendered {status['figures']} of {status['expected']} figures")
+        if min_figures and status["figures"] < min_figures:
+            problems.append(f"only {status['figures']} figures, expected at least {min_figures}")
+        for s in status["series"]:
+            if s["n"] <= 0:
+                problems.append(f"empty series {s['figure']} / {s['label']}")
+        # Every figure has drawn content: a chart canvas or a table with rows.
+        n_dom = ws.evaluate("[...document.querySelectorAll('figure[data-figure]')].filter((f) => "
+                            "f.querySelector('canvas') || f.querySelector('table tbody tr')).length")
+        n_fig = ws.evaluate("document.querySelectorAll('figure[data-figure]').length")
+        if n_fig != status["expected"] or n_dom < n_fig:
+            problems.append(f"DOM has {n_fig} figures, {n_dom} with content, expected {status['expected']}")
+        if a.max_open_s and (open_s is None or open_s > a.max_open_s):
+            problems.append(f"open time {open_s} s exceeds {a.max_open_s} s")
+    if screenshot and status and status.get("done"):
+        h = ws.evaluate("document.documentElement.scrollHeight")
+        hh = min(int(h), a.shot_height)
+        ws.send("Emulation.setDeviceMetricsOverride", {"width": a.width, "height": hh, "deviceScaleFactor": 1, "mobile": False})
+        time.sleep(0.5)
+        shot = ws.send("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True,
+                                                  "clip": {"x": 0, "y": 0, "width": a.width, "height": hh, "scale": 1}})
+        with open(screenshot, "wb") as f:
+            f.write(base64.b64decode(shot["data"]))
+        ws.send("Emulation.clearDeviceMetricsOverride")
+    return {"report": report, "open_s": open_s and round(open_s, 3), "all_s": round(all_s, 3),
+            "force_all_s": round(force_s, 3), "figures": status and status.get("figures"),
+            "page_layout_ms": status and status.get("layout_ms"),
+            "page_first_ms": status and status.get("first_ms"),
+            "page_ready_ms": status and status.get("ready_ms"),
+            "series": len(status["series"]) if status else 0, "scroll": scroll, "problems": problems}, problems
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("chromium")
-    ap.add_argument("report")
     ap.add_argument("profile")
-    ap.add_argument("--screenshot")
-    ap.add_argument("--expect-figures", type=int, default=0)
+    ap.add_argument("reports", nargs="+", help="REPORT.html or REPORT.html:MIN_FIGURES")
+    ap.add_argument("--screenshot", help="PNG of the first report")
     ap.add_argument("--max-open-s", type=float, default=0)
     ap.add_argument("--width", type=int, default=1280)
     ap.add_argument("--shot-height", type=int, default=16000, help="screenshot height cap (px)")
     ap.add_argument("--timeout-s", type=float, default=60)
+    ap.add_argument("--scroll-to", help="figure id: also measure scroll-to-drawn latency of that figure")
     a = ap.parse_args()
     if os.listdir(a.profile):
         sys.exit(f"profile dir {a.profile} is not empty")
-    url = "file://" + os.path.abspath(a.report)
     proc = subprocess.Popen([a.chromium] + FLAGS + [f"--user-data-dir={a.profile}", "--remote-debugging-port=0",
                                                     f"--window-size={a.width},1000", "about:blank"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    problems = []
+    failed = False
     try:
         port = None
         t_end = time.time() + 30
@@ -112,69 +210,18 @@ def main():
         ws = Ws([p for p in pages if p.get("type") == "page"][0]["webSocketDebuggerUrl"])
         for d in ("Runtime.enable", "Log.enable", "Network.enable", "Page.enable"):
             ws.send(d)
-        t0 = time.time()
-        ws.send("Page.navigate", {"url": url})
-        status = None
-        while time.time() - t0 < a.timeout_s:
-            txt = ws.evaluate("(document.getElementById('sinsid-status')||{}).textContent || ''")
-            if txt:
-                status = json.loads(txt)
-                if status.get("done") or status.get("errors"):
-                    break
-            time.sleep(0.02)
-        open_s = time.time() - t0
-        # Events: console errors, exceptions, log errors, requests.
-        for e in ws.events:
-            m, p = e.get("method"), e.get("params", {})
-            if m == "Runtime.consoleAPICalled" and p.get("type") in ("error", "assert"):
-                problems.append("console error: " + " ".join(str(x.get("value", x.get("description"))) for x in p.get("args", [])))
-            elif m == "Runtime.exceptionThrown":
-                problems.append("exception: " + json.dumps(p.get("exceptionDetails", {}))[:500])
-            elif m == "Log.entryAdded" and p.get("entry", {}).get("level") == "error":
-                problems.append("log error: " + p["entry"].get("text", ""))
-            elif m == "Network.requestWillBeSent":
-                u = p.get("request", {}).get("url", "")
-                if u != url and not u.startswith("data:"):
-                    problems.append("request leaving the file: " + u)
-        if status is None or not status.get("done"):
-            problems.append(f"report did not finish rendering within {a.timeout_s} s: {status}")
-        else:
-            problems += status.get("errors", [])
-            if status["figures"] != status["expected"]:
-                problems.append(f"rendered {status['figures']} of {status['expected']} figures")
-            if a.expect_figures and status["figures"] < a.expect_figures:
-                problems.append(f"only {status['figures']} figures, expected at least {a.expect_figures}")
-            for s in status["series"]:
-                if s["n"] <= 0:
-                    problems.append(f"empty series {s['figure']} / {s['label']}")
-            n_dom = ws.evaluate("document.querySelectorAll('figure[data-figure] canvas').length")
-            n_fig = ws.evaluate("document.querySelectorAll('figure[data-figure]').length")
-            if n_fig != status["expected"] or n_dom < n_fig:
-                problems.append(f"DOM has {n_fig} figures, {n_dom} canvases, expected {status['expected']}")
-            if a.max_open_s and open_s > a.max_open_s:
-                problems.append(f"open time {open_s:.2f} s exceeds {a.max_open_s} s")
-        if a.screenshot and status and status.get("done"):
-            h = ws.evaluate("document.documentElement.scrollHeight")
-            ws.send("Emulation.setDeviceMetricsOverride", {"width": a.width, "height": min(int(h), a.shot_height),
-                                                          "deviceScaleFactor": 1, "mobile": False})
-            time.sleep(0.5)
-            hh = min(int(h), a.shot_height)
-            shot = ws.send("Page.captureScreenshot", {"format": "png", "captureBeyondViewport": True,
-                                                      "clip": {"x": 0, "y": 0, "width": a.width, "height": hh, "scale": 1}})
-            with open(a.screenshot, "wb") as f:
-                f.write(base64.b64decode(shot["data"]))
-        print(json.dumps({"open_s": round(open_s, 3), "figures": status and status.get("figures"),
-                          "page_first_ms": status and status.get("first_ms"),
-                          "page_ready_ms": status and status.get("ready_ms"),
-                          "decode_ms": status and status.get("decode_ms"),
-                          "series": len(status["series"]) if status else 0, "problems": problems}))
+        for i, r in enumerate(a.reports):
+            path, _, n = r.rpartition(":") if re.search(r":\d+$", r) else (r, "", "0")
+            result, problems = check_one(ws, a, path, int(n), a.screenshot if i == 0 else None)
+            print(json.dumps(result))
+            failed = failed or bool(problems)
     finally:
         proc.terminate()
         try:
             proc.wait(10)
         except subprocess.TimeoutExpired:
             proc.kill()
-    sys.exit(1 if problems else 0)
+    sys.exit(1 if failed else 0)
 
 
 if __name__ == "__main__":

@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # The HTML report in a real browser: simulate a short drive, replay it with an
-# outage, write the report, then open it in headless Chromium over the
+# outage (--report), then open the report in headless Chromium over the
 # DevTools protocol (check_report.py) and fail on any console error, any
-# request leaving the file, a missing figure or an empty series. Also checks
-# the bad-input messages and the no-overwrite rule. Exit 77 (skip) without
+# request leaving the file, a missing figure or an empty series. The same for
+# an identification folder (identify --report) and an Allan folder (allan
+# --report of a simulated static record). Also checks the bad-input messages
+# and the no-overwrite rules. Exit 77 (skip) without
 # chromium or without `npm ci` in web/.
 set -euo pipefail
 sinsid=$1 src=$2 work=$3
@@ -14,8 +16,9 @@ if [ ! -f "$src/web/node_modules/uplot/dist/uPlot.iife.min.js" ]; then
 fi
 rm -rf "$work" && mkdir -p "$work"
 "$sinsid" simulate "$src/tests/replay/data/small-scenario.json" -o "$work/d.sdrv" --truth "$work/d.truth" 2>/dev/null
-"$sinsid" replay "$work/d.sdrv" --truth "$work/d.truth" --outage 90:20 -o "$work/run" 2>/dev/null
-"$sinsid" report "$work/run" --drive "$work/d.sdrv" --truth "$work/d.truth"
+# replay --report: the same code path as `sinsid report RUN --drive D --truth T`.
+"$sinsid" replay "$work/d.sdrv" --truth "$work/d.truth" --outage 90:20 -o "$work/run" --report 2>"$work/replay.txt"
+grep -q "^report: " "$work/replay.txt" || { cat "$work/replay.txt"; echo "replay --report wrote no report"; exit 1; }
 html="$work/run/report.html"
 [ -s "$html" ] || { echo "no report written"; exit 1; }
 # Nothing may be loaded from elsewhere: strict CSP, no external src/href.
@@ -30,10 +33,7 @@ h=open(sys.argv[1]).read()
 d=json.loads(re.search(r'<script id=\"sinsid-data\" type=\"application/json\">(.*?)</script>',h,re.S).group(1).replace('<\\\\/','</'))
 print(len(d['figures']))" "$html")
 [ "$nfig" -ge 20 ] || { echo "only $nfig figures declared (expected >= 20 with drive and truth)"; exit 1; }
-mkdir -p "$work/profile"
-python3 "$src/tests/report/check_report.py" "$chromium" "$html" "$work/profile" --expect-figures "$nfig" \
-  --screenshot "$work/report.png" --shot-height 3000
-[ -s "$work/report.png" ] || { echo "no screenshot"; exit 1; }
+cp "$html" "$work/replay.html"  # checked in the browser below (report.html is rewritten by the --force check)
 
 # No overwrite without --force; --force replaces.
 if "$sinsid" report "$work/run" 2>"$work/err.txt"; then echo "overwrote without --force"; exit 1; fi
@@ -43,8 +43,6 @@ grep -q "refusing to overwrite" "$work/err.txt"
 "$sinsid" report "$work/run" -o "$work/nodrive.html" 2>"$work/err.txt"
 grep -q "not shown: path\|not shown: raw_gyro_x" "$work/err.txt"
 grep -q "Figures not shown" "$work/run/report.html" || true
-rm -rf "$work/profile2" && mkdir -p "$work/profile2"
-python3 "$src/tests/report/check_report.py" "$chromium" "$work/nodrive.html" "$work/profile2" >/dev/null
 # Bad input: not a run folder; a run with a missing file; another drive; no npm install.
 mkdir -p "$work/empty"
 set +e
@@ -60,4 +58,47 @@ grep -q "content_sha256" "$work/err.txt"
 mkdir -p "$work/noweb" && cp "$src/web/report.js" "$src/web/report.css" "$work/noweb/"
 if "$sinsid" report "$work/run" --web-dir "$work/noweb" -o "$work/y.html" 2>"$work/err.txt"; then echo "no uPlot but no error"; exit 1; fi
 grep -q "npm ci" "$work/err.txt"
+# replay --report never replaces a report without --force (checked before the run).
+cp -r "$work/run" "$work/run2"
+if "$sinsid" replay "$work/d.sdrv" --outage 90:20 -o "$work/run2" --report 2>"$work/err.txt"; then echo "replay --report overwrote"; exit 1; fi
+grep -q "report.html.*refusing to overwrite" "$work/err.txt" || { cat "$work/err.txt"; exit 1; }
+
+# Identification folder (identify --report): objective, trajectories, dS per
+# outage before/after, factory vs field, correlation heat map, held table.
+echo '{"outages": [{"start_s": 75, "length_s": 15}, {"start_s": 100, "length_s": 20}]}' > "$work/outages.json"
+"$sinsid" identify "$work/d.sdrv" --truth "$work/d.truth" --config "$work/outages.json" \
+  --params gm,gnss.all.sigma_scale,gyro.z.scale_factor_ppm --max-evals 12 --max-iterations 3 --max-rounds 1 -q \
+  -o "$work/ident" --report 2>"$work/ident.txt"
+grep -q "^report: " "$work/ident.txt" || { cat "$work/ident.txt"; echo "identify --report wrote no report"; exit 1; }
+python3 - "$work/ident/report.html" objective_1 objective_2 trajectory_1_1 trajectory_2_1 outage_ds_1 parameters \
+  correlation metrics_table <<'PY'
+import json, re, sys
+h = open(sys.argv[1]).read()
+d = json.loads(re.search(r'<script id="sinsid-data" type="application/json">(.*?)</script>', h, re.S).group(1).replace('<\\/', '</'))
+ids = {f["id"] for f in d["figures"]}
+missing = [i for i in sys.argv[2:] if i not in ids]
+assert not missing, f"identify report lacks {missing}; has {sorted(ids)}, omitted {d['omitted']}"
+# Trajectories in physical units (the transform of the parameter), not solver coordinates.
+t = [f for f in d["figures"] if f["id"] == "trajectory_1_1"][0]
+assert t["ylabel"].endswith("(s)"), t["ylabel"]
+PY
+# Malformed qa.json: file and field named.
+cp -r "$work/ident" "$work/ident_bad" && rm "$work/ident_bad/report.html"
+python3 -c "import json,sys; p=sys.argv[1]; q=json.load(open(p)); q['parameters'][0]['sigma']='x'; json.dump(q,open(p,'w'))" "$work/ident_bad/qa.json"
+if "$sinsid" report "$work/ident_bad" 2>"$work/err.txt"; then echo "accepted a malformed qa.json"; exit 1; fi
+grep -q "qa.json: field 'parameters\[0\].sigma'" "$work/err.txt" || { cat "$work/err.txt"; exit 1; }
+
+# Allan folder (allan --report): deviation per axis with bands and fitted terms, log-log.
+python3 "$src/tests/report/static_record.py" "$work/static.csv" 60000
+"$sinsid" allan "$work/static.csv" --rate-hz 100 -o "$work/allan" --report 2>"$work/allan.txt"
+grep -q "^report: " "$work/allan.txt" || { cat "$work/allan.txt"; echo "allan --report wrote no report"; exit 1; }
+# All four reports in one browser session (one start-up): replay with drive and
+# truth, replay without the drive, identification, Allan.
+mkdir -p "$work/profile"
+python3 "$src/tests/report/check_report.py" "$chromium" "$work/profile" "$work/replay.html:$nfig" "$work/nodrive.html" \
+  "$work/ident/report.html:8" "$work/allan/report.html:13" --screenshot "$work/report.png" --shot-height 3000
+[ -s "$work/report.png" ] || { echo "no screenshot"; exit 1; }
+rm "$work/allan/allan_gyro_y.csv"
+if "$sinsid" report "$work/allan" -o "$work/a.html" 2>"$work/err.txt"; then echo "accepted an allan folder without allan_gyro_y.csv"; exit 1; fi
+grep -q "missing allan_gyro_y.csv" "$work/err.txt" || { cat "$work/err.txt"; exit 1; }
 echo "report in browser: ok"

@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "commands.hpp"
+#include "report_cli.hpp"
 #include "sinsid/io/drive_file.hpp"
 #include "sinsid/noise/allan.hpp"
 #include "sinsid/noise/noise_model.hpp"
@@ -17,19 +18,15 @@ struct AllanArgs {
   std::string out_dir, format = "auto", gyro_unit = "rad_per_s", accel_unit = "m_per_s2", quantity = "gyro", axis = "x";
   double rate_hz = 0.0, outlier_k = 10.0;
   int points_per_octave = 4, n_gm = 2;
-  bool robust = false, force = false;
+  bool robust = false, force = false, report = false;
 };
-
-Status WriteText(const std::filesystem::path& p, const std::string& text, bool force) {
-  if (std::filesystem::exists(p) && !force) return IoError(p.string(), "exists (use --force to overwrite)");
-  std::ofstream f(p);
-  if (!f || !(f << text)) return IoError(p.string(), "cannot write");
-  return {};
-}
 
 int Run(const AllanArgs& a) {
   namespace fs = std::filesystem;
   using namespace noise;
+  if (a.report) {
+    if (Status s = CheckRunReportWritable(a.out_dir, a.force); !s) return Fail(s.error());
+  }
   std::string fmt = a.format;
   const std::string& in0 = a.inputs[0];
   if (fmt == "auto") {
@@ -109,6 +106,11 @@ int Run(const AllanArgs& a) {
   if (auto st = WriteText(fs::path(a.out_dir) / "allan.json", out.dump(1), a.force); !st) return Fail(st.error());
   if (auto st = WriteText(fs::path(a.out_dir) / "noise-priors.json", PriorsToJson(priors).dump(1), a.force); !st)
     return Fail(st.error());
+  if (a.report) {
+    report::ReportOptions opt = BaseReportOptions();
+    opt.overwrite = true;  // checked above: absent, or --force
+    if (Status s = WriteRunReport(a.out_dir, RunReportPath(a.out_dir), opt); !s) return Fail(s.error());
+  }
   return 0;
 }
 
@@ -130,6 +132,7 @@ void Register_allan(CLI::App& app, CommandRegistry& reg) {
   c->add_flag("--robust", a->robust, "MAD outlier screen + Huber loss");
   c->add_option("--outlier-k", a->outlier_k, "robust: replace samples beyond k * 1.4826 MAD");
   c->add_flag("--force", a->force, "overwrite existing outputs");
+  c->add_flag("--report", a->report, "also write DIR/report.html (as `sinsid report DIR`)");
   c->callback([a, &reg] { reg.action = [a] { return Run(*a); }; });
 }
 

@@ -15,13 +15,6 @@ struct CalArgs {
   bool raw_counts = false, force = false, rescale = false;
 };
 
-Status WriteText(const std::filesystem::path& p, const std::string& text, bool force) {
-  if (std::filesystem::exists(p) && !force) return IoError(p.string(), "exists (use --force to overwrite)");
-  std::ofstream f(p);
-  if (!f || !(f << text)) return IoError(p.string(), "cannot write");
-  return {};
-}
-
 int Run(const CalArgs& a) {
   namespace fs = std::filesystem;
   using namespace noise;

@@ -1,5 +1,5 @@
 // sinsid identify DRIVE... [--config FILE] [--params LIST] [--solver auto|ceres|nlopt:ALG]
-//                 [--priors FILE] [--param-config FILE] [--holdout DRIVE]... -o DIR [--force]
+//                 [--priors FILE] [--param-config FILE] [--holdout DRIVE]... -o DIR [--force] [--report]
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -10,6 +10,7 @@
 
 #include "commands.hpp"
 #include "reference_loader.hpp"
+#include "report_cli.hpp"
 #include "sinsid/core/hash.hpp"
 #include "sinsid/ident/parameters.hpp"
 #include "sinsid/io/drive_file.hpp"
@@ -57,7 +58,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
                 param_config, out, loss = "none";
     int max_rounds = 2, max_iterations = 10, max_evals = 120, threads = 2, starts = 1;
     double max_time_s = 1e9;
-    bool force = false, list = false, quiet = false;
+    bool force = false, list = false, quiet = false, report = false;
   };
   auto a = std::make_shared<Args>();
   sub->add_option("DRIVE", a->drives, "binary drives (.sdrv); parameters are shared across them");
@@ -85,6 +86,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
   sub->add_flag("--force", a->force, "replace existing output files");
   sub->add_flag("--list-params", a->list, "list every parameter name with its unit and exit");
   sub->add_flag("-q,--quiet", a->quiet, "no progress on stderr");
+  sub->add_flag("--report", a->report, "also write DIR/report.html (as `sinsid report DIR`)");
   sub->callback([&reg, a] {
     reg.action = [a]() -> int {
       if (a->list) {
@@ -95,6 +97,9 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
       }
       if (a->drives.empty()) return Fail(Error{ErrorCode::kBadUsage, "identify", 0, "DRIVE", "at least one drive is required"});
       if (a->out.empty()) return Fail(Error{ErrorCode::kBadUsage, "identify", 0, "--output", "output folder is required"});
+      if (a->report) {
+        if (Status s = CheckRunReportWritable(a->out, a->force); !s) return Fail(s.error());
+      }
       if (!a->truths.empty() && a->truths.size() != a->drives.size()) {
         return Fail(Error{ErrorCode::kBadUsage, "identify", 0, "--truth", "give one truth file per DRIVE, in order"});
       }
@@ -189,6 +194,11 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
         std::fprintf(stderr, "identify: outage dS rms %.2f m -> %.2f m, innovation objective %.6g -> %.6g (drive 1)\n",
                      r->before[0].outage_ds_rms_m, r->after[0].outage_ds_rms_m, r->before[0].innovation_objective,
                      r->after[0].innovation_objective);
+      }
+      if (a->report) {
+        report::ReportOptions ropt = BaseReportOptions();
+        ropt.overwrite = true;  // checked above: absent, or --force
+        if (Status s = WriteRunReport(a->out, RunReportPath(a->out), ropt); !s) return Fail(s.error());
       }
       return r->interrupted ? 130 : 0;
     };

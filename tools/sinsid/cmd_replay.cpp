@@ -1,5 +1,5 @@
 // sinsid replay DRIVE [--config FILE] [--outage START_S:LENGTH_S]...
-//               [--outage-every PERIOD_S:LENGTH_S] [--truth T] -o DIR [--force]
+//               [--outage-every PERIOD_S:LENGTH_S] [--truth T] -o DIR [--force] [--report]
 // T: our simulator's truth file, or a gnss-ins-sim output folder.
 #include <algorithm>
 #include <chrono>
@@ -8,6 +8,7 @@
 
 #include "commands.hpp"
 #include "reference_loader.hpp"
+#include "report_cli.hpp"
 #include "sinsid/io/drive_file.hpp"
 #include "sinsid/replay/reference.hpp"
 #include "sinsid/replay/replay.hpp"
@@ -37,7 +38,7 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
     std::vector<std::string> outages;
     std::string every;
     std::string truth;
-    bool force = false;
+    bool force = false, report = false;
   };
   auto a = std::make_shared<Args>();
   sub->add_option("DRIVE", a->drive, "binary drive (.sdrv)")->required();
@@ -48,9 +49,13 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
   sub->add_option("--truth", a->truth, "truth: a simulator truth file (sinsid simulate --truth) or a gnss-ins-sim output folder "
                   "(truth/ref_pos, ref_vel, ref_att_quat); adds INS-minus-truth scores (does not affect the solution)");
   sub->add_flag("--force", a->force, "replace existing output files");
+  sub->add_flag("--report", a->report, "also write DIR/report.html (as `sinsid report DIR --drive DRIVE [--truth T]`)");
   sub->callback([&reg, a] {
     reg.action = [a]() -> int {
       const auto t0 = std::chrono::steady_clock::now();
+      if (a->report) {
+        if (Status s = CheckRunReportWritable(a->out, a->force); !s) return Fail(s.error());
+      }
       replay::ReplayConfig cfg;
       if (!a->config.empty()) {
         std::ifstream in(a->config);
@@ -92,6 +97,22 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
         std::cerr << " (vs truth: rms " << r->truth_outage_ds_rms_m << " m, max " << r->truth_outage_ds_max_m << " m)";
       }
       std::cerr << ", " << wall << " s -> " << a->out << "\n";
+      if (a->report) {
+        // The drive just replayed (GNSS and raw-rate figures); truth curves from
+        // a simulator truth file (a gnss-ins-sim folder has no sensor errors).
+        report::ReportOptions opt = BaseReportOptions();
+        opt.drive = &*d;
+        opt.overwrite = true;  // checked above: absent, or --force
+        report::TruthSeries truth;
+        std::error_code ec;
+        if (!a->truth.empty() && !std::filesystem::is_directory(a->truth, ec)) {
+          auto t = LoadTruthSeries(a->truth);
+          if (!t) return Fail(t.error());
+          truth = std::move(*t);
+          opt.truth = &truth;
+        }
+        if (Status s = WriteRunReport(a->out, RunReportPath(a->out), opt); !s) return Fail(s.error());
+      }
       return 0;
     };
   });

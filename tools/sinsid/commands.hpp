@@ -2,8 +2,11 @@
 // Each subcommand lives in its own cmd_<name>.cpp and registers a callback.
 #include <CLI/CLI.hpp>
 
+#include <filesystem>
+#include <fstream>
 #include <functional>
 #include <iostream>
+#include <string>
 
 #include "sinsid/core/status.hpp"
 
@@ -20,6 +23,14 @@ struct CommandRegistry {
 inline int Fail(const Error& e) {
   std::cerr << "sinsid: error: " << e.ToString() << "\n";
   return e.ExitStatus();
+}
+
+/// Write a small text output file; an existing file only with `force`.
+inline Status WriteText(const std::filesystem::path& p, const std::string& text, bool force) {
+  if (std::filesystem::exists(p) && !force) return IoError(p.string(), "exists (use --force to overwrite)");
+  std::ofstream f(p);
+  if (!f || !(f << text)) return IoError(p.string(), "cannot write");
+  return {};
 }
 
 void RegisterAll(CLI::App& app, CommandRegistry& reg);

@@ -1,12 +1,13 @@
 #pragma once
 // Self-contained HTML report of a run output folder (issue #6, docs/report.md).
 //
-// WriteReport() reads the run folder (replay now; identification and Allan
-// folders later, see the figure registry in src/report/figures.cpp), builds
+// WriteReport() reads the run folder (replay, identification or Allan output;
+// the figure registry is src/report/report_internal.hpp), builds
 // the figure specifications and the data they need, and writes ONE html file
 // that embeds uPlot (npm, MIT), web/report.js, web/report.css and the data as
 // JSON with compressed numeric columns. The page opens from disk with no
 // network access (strict Content-Security-Policy).
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -44,6 +45,11 @@ struct ReportOptions {
   bool overwrite = false;       ///< replace an existing out_html
   bool raw_signals = true;      ///< Figs. 8-9 (raw vs smoothed at the raw rate) when the drive is given
   std::string tool_version;     ///< shown in the summary table and footer
+  /// Identification folders: solver coordinate u of trace.csv -> value in the
+  /// parameter's edge unit (ident::FromSolver; the report stage does not
+  /// depend on ident). Returns false for an unknown name. Unset: the parameter
+  /// trajectories are drawn in solver coordinates (and say so).
+  std::function<bool(const std::string& name, double u, double* value)> solver_to_value;
 };
 
 struct ReportInfo {
@@ -56,7 +62,8 @@ struct ReportInfo {
 /// The web/ folder to use (checks that npm install was run: names the missing file).
 Expected<std::string> FindWebDir(const std::string& override_dir);
 
-/// Write the report of `run_dir` to `out_html`. Errors: not a run folder /
+/// Write the report of `run_dir` (a replay, identify or allan output folder)
+/// to `out_html`. Errors: not a run folder /
 /// missing or malformed files (named, with line and field), drive of another
 /// run, missing front-end files, existing out_html without `overwrite`.
 Status WriteReport(const std::string& run_dir, const std::string& out_html, const ReportOptions& options,

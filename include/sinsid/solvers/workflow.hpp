@@ -65,6 +65,13 @@ struct DriveMetrics {
   double whiteness_lag1 = 0;              ///< lag-1 autocorrelation of the normalized position innovations
   double truth_outage_ds_rms_m = -1;
   int64_t updates_rejected = 0;
+  /// Per scored outage (qa.json metrics.*.outages): circular error dS of the
+  /// paper at the outage end and its maximum, INS (antenna) minus GNSS; NaN
+  /// when the window held no GNSS epoch.
+  struct Outage {
+    double start_s = 0, length_s = 0, ds_end_m = 0, ds_max_m = 0;
+  };
+  std::vector<Outage> outages;
 };
 
 struct StageResult {

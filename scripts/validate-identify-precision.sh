@@ -1,0 +1,146 @@
+#!/usr/bin/env bash
+# Precision of `sinsid identify` where the data suffice (issue #4, section 5):
+# a multi-drive simulated set of more than 5 h of navigation (7 seeded drives
+# of 46 min, IMU 50 Hz, GNSS 1 Hz, 150 s alignment each) with trajectories
+# that excite the parameters (full circles both ways, accelerations, stops,
+# climbs, banked turns, rolls), the same unit on every drive (shared parameters):
+#   gyro  GM 0.2 deg/h, tau 720 s; scale factors 80/-60/100 ppm; misalignments 10-30 arcsec
+#   accel GM 100 ug,   tau 960 s; scale factors 150/120/-90 ppm; misalignments 12-22 arcsec
+# The factory config knows no scale factor or misalignment and has the paper's
+# mis-tuned GM model (tau_gyro 3000 s, tau_accel 120 s) with sigmas 1.5x off.
+# Three identifications on the same drives:
+#   auto   the default workflow: NLopt (LN_BOBYQA) on the 4 shared GM parameters
+#          with the innovation likelihood, Ceres (LM) on the 18 scale factors and
+#          misalignments with the residual least squares, alternated;
+#   nlopt  NLopt alone on its natural objective: the 4 GM parameters, likelihood;
+#   ceres  Ceres alone on its natural objective: the 18 deterministic ones, residuals.
+# Criteria: tau within 25 %, sigma within 15 % of truth; scale factors within
+# 30 ppm, misalignments within 10 arcsec where excited; unexcited ones held.
+#   scripts/validate-identify-precision.sh [SINSID_BINARY] [OUT_DIR]
+# Defaults: build/release/tools/sinsid, results/validation/identify-precision
+# (replaced on every run). About 15 min on 2 cores (measured 880 s).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+sinsid="${1:-$root/build/release/tools/sinsid}"
+out="${2:-$root/results/validation/identify-precision}"
+[[ -x "$sinsid" ]] || { echo "validate-identify-precision: $sinsid not found (build the 'sinsid' target)" >&2; exit 1; }
+rm -rf "$out" && mkdir -p "$out"
+drives=7 repeats=14 rate=50
+
+python3 - "$out" "$drives" "$repeats" "$rate" <<'PY'
+import json, os, sys
+out, drives, repeats, rate = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+# One 186 s block: 900 deg of net turning (circles make the gyro z scale factor and
+# the x/z, y/z misalignments visible), +-4 deg climbs, +-3 deg banks, a 5 deg roll,
+# accelerations to 18 m/s and a stop.
+block = [
+    {"type": "accelerate", "duration_s": 10, "target_speed_mps": 15},
+    {"type": "cruise", "duration_s": 20},
+    {"type": "turn", "duration_s": 20, "angle_deg": 360, "roll_deg": 3, "transition_s": 2},
+    {"type": "cruise", "duration_s": 15},
+    {"type": "climb", "duration_s": 20, "pitch_deg": 4, "transition_s": 4},
+    {"type": "turn", "duration_s": 10, "angle_deg": -90, "transition_s": 2},
+    {"type": "brake", "duration_s": 6, "target_speed_mps": 5},
+    {"type": "turn", "duration_s": 15, "angle_deg": 270, "transition_s": 2},
+    {"type": "accelerate", "duration_s": 8, "target_speed_mps": 18},
+    {"type": "roll", "duration_s": 10, "roll_deg": 5, "transition_s": 3},
+    {"type": "climb", "duration_s": 20, "pitch_deg": -4, "transition_s": 4},
+    {"type": "turn", "duration_s": 12, "angle_deg": -180, "roll_deg": -3, "transition_s": 2},
+    {"type": "stop", "duration_s": 10, "transition_s": 3},
+    {"type": "static", "duration_s": 10},
+]
+gyro_cal = {"scale_factor_ppm": [80, -60, 100],
+            "misalignment_arcsec": {"x_y_arcsec": 25, "x_z_arcsec": -15, "y_x_arcsec": 10,
+                                    "y_z_arcsec": 20, "z_x_arcsec": -30, "z_y_arcsec": 12}}
+accel_cal = {"scale_factor_ppm": [150, 120, -90],
+             "misalignment_arcsec": {"x_y_arcsec": -20, "x_z_arcsec": 15, "y_x_arcsec": 18,
+                                     "y_z_arcsec": -12, "z_x_arcsec": 22, "z_y_arcsec": -16}}
+for d in range(drives):
+    s = {"name": f"precision-{d + 1}", "seed": 4100 + d,
+         "start": {"lat_deg": 55.75, "lon_deg": 37.62, "h_m": 150.0, "heading_deg": 20.0 + 51.0 * d},
+         "imu": {"rate_hz": rate, "output": "increments",
+                 "gyro": {"calibration": gyro_cal, "gauss_markov": {"sigma_deg_per_h": 0.2, "tau_s": 720},
+                          "angle_random_walk_deg_per_sqrt_h": 0.01},
+                 "accel": {"calibration": accel_cal, "gauss_markov": {"sigma_ug": 100, "tau_s": 960},
+                           "velocity_random_walk_ug_per_sqrt_hz": 20}},
+         "gnss": {"rate_hz": 1, "position_sigma_enu_m": [1.0, 1.0, 2.0], "velocity_sigma_enu_mps": [0.05, 0.05, 0.1]},
+         "timing": {"coarse_align_start_s": 0, "fine_align_start_s": 30, "navigation_start_s": 150},
+         "truth": {"rate_hz": 10},
+         "motion": {"transition_s": 1.0, "segments": [{"type": "static", "duration_s": 150},
+                                                      {"repeat": repeats, "segments": block}]}}
+    json.dump(s, open(os.path.join(out, f"drive{d + 1}.json"), "w"), indent=1)
+truth = {"gyro.all.drift_tau_s": 720, "gyro.all.drift_sigma_deg_per_h": 0.2,
+         "accel.all.bias_tau_s": 960, "accel.all.bias_sigma_ug": 100}
+for sensor, cal in (("gyro", gyro_cal), ("accel", accel_cal)):
+    for i, a in enumerate("xyz"):
+        truth[f"{sensor}.{a}.scale_factor_ppm"] = cal["scale_factor_ppm"][i]
+        for b in "xyz":
+            if a != b:
+                truth[f"{sensor}.{a}.misalignment_{b}_arcsec"] = cal["misalignment_arcsec"][f"{a}_{b}_arcsec"]
+json.dump(truth, open(os.path.join(out, "truth-parameters.json"), "w"), indent=1)
+json.dump({"comment": "factory: no scale factor or misalignment known; the paper's mis-tuned GM model, sigmas 1.5x",
+           "primary": {"decimation": {"nav_rate_hz": rate}},
+           "filter": {"gyro_bias_tau_s": [3000] * 3, "gyro_bias_sigma_deg_per_h": [0.3] * 3,
+                      "accel_bias_tau_s": [120] * 3, "accel_bias_sigma_ug": [150] * 3,
+                      "gyro_arw_deg_per_sqrt_h": [0.01] * 3, "accel_vrw_ug_per_sqrt_hz": [20] * 3}},
+          open(os.path.join(out, "factory.json"), "w"), indent=1)
+PY
+
+sdrv=() truths=()
+for d in $(seq 1 $drives); do
+  "$sinsid" simulate "$out/drive$d.json" -o "$out/drive$d.sdrv" --truth "$out/drive$d.truth"
+  sdrv+=("$out/drive$d.sdrv") truths+=(--truth "$out/drive$d.truth")
+done
+det="scale_factors,misalignments"
+run() {  # name, identify options...
+  local name=$1; shift
+  echo "== identify $name: $*" >&2
+  local t0=$SECONDS
+  "$sinsid" identify "${sdrv[@]}" "${truths[@]}" --config "$out/factory.json" -q -o "$out/$name" "$@"
+  echo "$name $((SECONDS - t0))" >> "$out/wall_s.txt"
+}
+# Ceres at most 6 iterations per stage (10 by default) to keep the run short.
+run auto  --params "gm,$det" --solver auto --max-iterations 6
+run nlopt --params gm --solver nlopt:LN_BOBYQA --objective likelihood
+run ceres --params "$det" --solver ceres --objective residuals --max-iterations 6
+
+python3 - "$out" <<'PY'
+import json, os, sys
+out = sys.argv[1]
+truth = json.load(open(os.path.join(out, "truth-parameters.json")))
+wall = dict(l.split() for l in open(os.path.join(out, "wall_s.txt")))
+def tol(name, t):
+    if name.endswith("_tau_s"): return 0.25 * t, "25 %"
+    if "sigma" in name: return 0.15 * t, "15 %"
+    if "scale_factor" in name: return 30.0, "30 ppm"
+    return 10.0, "10 arcsec"
+fails = 0
+for run in ("auto", "nlopt", "ceres"):
+    qa = json.load(open(os.path.join(out, run, "qa.json")))
+    st = ", ".join(f"{s['stage']} {s['solver']}:{s['algorithm']} {s['iterations']} it {s['evaluations']} ev ({s['termination']})"
+                   for s in qa["solver"]["stages"])
+    print(f"\n### {run}: {wall[run]} s, {qa['solver']['evaluations']} replays, rank {qa['posterior']['rank']} of "
+          f"{qa['posterior']['parameters']}; {st}")
+    print("| parameter | truth | factory | estimate +- sigma | error | error/sigma | tolerance | updated | verdict |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for p in qa["parameters"]:
+        t = truth[p["name"]]
+        e = p["estimate"] - t
+        s = p["sigma"]
+        tl, tls = tol(p["name"], t)
+        if p["updated"]:
+            ok = abs(e) <= tl
+            verdict = "within" if ok else "**outside**"
+            fails += 0 if ok else 1
+        else:
+            verdict = "held (" + ("rank deficient" if s is None else f"sigma {s:.3g} > hold") + ")"
+        ss = "inf" if s is None else f"{s:.3g}"
+        z = "" if s is None else f"{e / s:+.2f}"
+        print(f"| {p['name']} | {t:g} | {p['factory']:g} | {p['estimate']:.4g} +- {ss} | {e:+.3g} | {z} | {tls} | "
+              f"{'yes' if p['updated'] else 'no'} | {verdict} |")
+    for b, a in zip(qa["metrics"]["before"], qa["metrics"]["after"]):
+        print(f"  {os.path.basename(b['drive'])}: truth outage dS RMS {b['truth_outage_ds_rms_m']:.2f} -> "
+              f"{a['truth_outage_ds_rms_m']:.2f} m, normalized innovation RMS {b['normalized_innovation_rms']:.3f} -> "
+              f"{a['normalized_innovation_rms']:.3f}")
+print(f"\nupdated parameters outside their tolerance: {fails}")
+PY
