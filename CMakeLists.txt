@@ -38,14 +38,14 @@ target_compile_options(sinsid_flags INTERFACE -Wall -Wextra -Werror -Wno-unused-
   $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 target_compile_definitions(sinsid_flags INTERFACE EIGEN_DONT_PARALLELIZE)
 if(SINSID_SANITIZE)
-  # Stages built on fixed-size Eigen kernels (property SINSID_EIGEN_KERNELS)
-  # skip UBSan's alignment and null checks: instrumenting every coefficient
-  # access of the 15-36 state filter doubled its compile time (eskf_15.cpp:
-  # 42 s -> 30 s without them), and ASan still reports any invalid access
-  # there. All other UBSan checks stay on everywhere; io, core, sensor, replay,
-  # report, the CLI and the tests keep the full set.
+  # UBSan's alignment and null checks instrument every Eigen coefficient
+  # access and doubled the compile time of the filter (eskf_15.cpp: 42 s ->
+  # 30 s without them); ASan still reports any invalid access there. They stay
+  # on where they find real bugs: the parsers of untrusted bytes (io, core and
+  # the fuzz-corpus harnesses, property SINSID_UBSAN_POINTER_CHECKS). Every
+  # other UBSan check is on everywhere.
   target_compile_options(sinsid_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined
-    "$<$<BOOL:$<TARGET_PROPERTY:SINSID_EIGEN_KERNELS>>:-fno-sanitize=alignment,null>")
+    "$<$<NOT:$<BOOL:$<TARGET_PROPERTY:SINSID_UBSAN_POINTER_CHECKS>>>:-fno-sanitize=alignment,null>")
   target_link_options(sinsid_flags INTERFACE -fsanitize=address,undefined)
 endif()
 
@@ -79,6 +79,9 @@ if(SINSID_PCH AND NOT CMAKE_CXX_COMPILER_LAUNCHER AND NOT SINSID_BUILD_FUZZ)
   # GTest's imported target also defines GTEST_HAS_PTHREAD: a PCH of its own.
   target_link_libraries(sinsid_pch_test PRIVATE Eigen3::Eigen nlohmann_json::nlohmann_json GTest::gtest sinsid_flags)
   target_precompile_headers(sinsid_pch_test PRIVATE ${pch_std} <gtest/gtest.h>)
+  if(CMAKE_BUILD_TYPE STREQUAL "Release")
+    target_compile_options(sinsid_pch_test PRIVATE -O1)  # as the tests (tests/CMakeLists.txt)
+  endif()
   # An unusable PCH is reported (not silently slower), but is not an error.
   # Through a PCH, GCC 12 no longer treats libstdc++'s inlined string code as
   # system-header code and reports the -Wstringop-overflow/-overread and -Warray-bounds false positives of
@@ -115,6 +118,7 @@ endfunction()
 sinsid_add_component(core DEPS OpenSSL::Crypto)
 sinsid_add_component(io DEPS sinsid_core OpenSSL::Crypto ${XXHASH_LIBRARY})
 target_include_directories(sinsid_io PRIVATE ${XXHASH_INCLUDE_DIR})
+set_target_properties(sinsid_core sinsid_io PROPERTIES SINSID_UBSAN_POINTER_CHECKS ON)  # see SINSID_SANITIZE
 
 sinsid_add_component(earth DEPS sinsid_core)
 sinsid_add_component(sensor DEPS sinsid_io)
@@ -125,17 +129,6 @@ sinsid_add_component(align DEPS sinsid_filter sinsid_ins sinsid_earth sinsid_io)
 sinsid_add_component(replay DEPS sinsid_align sinsid_filter sinsid_sensor sinsid_ins sinsid_earth sinsid_io ZLIB::ZLIB)
 sinsid_add_component(noise DEPS sinsid_io sinsid_sensor Ceres::ceres ZLIB::ZLIB)
 sinsid_add_component(ident DEPS sinsid_replay Threads::Threads)
-# Stages whose code is fixed-size Eigen kernels (see SINSID_EIGEN_KERNELS above;
-# their tests get the same property in tests/CMakeLists.txt).
-set(SINSID_EIGEN_KERNEL_STAGES ins sim filter align noise ident)
-foreach(stage ${SINSID_EIGEN_KERNEL_STAGES})
-  if(TARGET sinsid_${stage})
-    get_target_property(t sinsid_${stage} TYPE)
-    if(t STREQUAL "STATIC_LIBRARY")
-      set_target_properties(sinsid_${stage} PROPERTIES SINSID_EIGEN_KERNELS ON)
-    endif()
-  endif()
-endforeach()
 sinsid_add_component(report DEPS sinsid_replay sinsid_io ZLIB::ZLIB)
 if(TARGET sinsid_report)
   get_target_property(report_type sinsid_report TYPE)
@@ -152,7 +145,6 @@ if(sinsid_solver_srcs)
   add_library(sinsid_solvers STATIC ${sinsid_solver_srcs})
   target_include_directories(sinsid_solvers PUBLIC ${PROJECT_SOURCE_DIR}/include PRIVATE ${PROJECT_SOURCE_DIR}/src)
   target_link_libraries(sinsid_solvers PUBLIC sinsid_ident Ceres::ceres NLopt::nlopt_cxx PRIVATE sinsid_flags)
-  set_target_properties(sinsid_solvers PROPERTIES SINSID_EIGEN_KERNELS ON)
   sinsid_use_pch(sinsid_solvers lib)
   list(APPEND SINSID_COMPONENTS sinsid_solvers)
 endif()

@@ -14,9 +14,10 @@ function(sinsid_add_test name)
   target_link_libraries(${name} PRIVATE ${A_LIBS} GTest::gtest GTest::gtest_main sinsid_flags)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/src)
   sinsid_use_pch(${name} test)
-  get_filename_component(stage ${CMAKE_CURRENT_SOURCE_DIR} NAME)
-  if(stage IN_LIST SINSID_EIGEN_KERNEL_STAGES)
-    set_target_properties(${name} PROPERTIES SINSID_EIGEN_KERNELS ON)
+  # Release: the test code itself at -O1 (build time); the libraries under
+  # test keep -O3.
+  if(CMAKE_BUILD_TYPE STREQUAL "Release")
+    target_compile_options(${name} PRIVATE -O1)
   endif()
   target_compile_definitions(${name} PRIVATE
     SINSID_SHARED_DATASETS="${SINSID_SHARED_DATASETS}"

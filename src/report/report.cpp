@@ -328,28 +328,24 @@ Status WriteReplayReport(const fs::path& dir, json summary, const std::string& o
   return WriteHtml(std::move(data), *web, out_html, local);
 }
 
-Status WriteIdentifyReport(const fs::path& dir, const std::string& out_html,
-                           const ReportOptions& opt, ReportInfo* local) {
-  auto run = internal::ReadIdentifyRun(dir.string());
-  if (!run) return run.error();
-  run->to_value = opt.solver_to_value;
-  // The front end is looked up after the run's files are checked.
+// Identify and Allan folders: the run's figures, then the data block and the
+// page (the front end is looked up after the run's files are checked).
+template <class Run>
+Status WriteFolderReport(const fs::path& dir, const Run& run, const std::vector<internal::FigureDefT<Run>>& defs,
+                         const char* kind, const std::string& title, json table, const std::vector<std::string>& files,
+                         const std::string& out_html, const ReportOptions& opt, ReportInfo* local) {
   auto web = FindWebDir(opt.web_dir);
   if (!web) return web.error();
   local->uplot_version = UplotVersion(*web);
   internal::ColumnStore cols;
   json figures = json::array(), omitted = json::array();
-  if (Status s = BuildFigures(internal::IdentifyFigures(*run), *run, cols, &figures, &omitted, local); !s) return s;
+  if (Status s = BuildFigures(defs, run, cols, &figures, &omitted, local); !s) return s;
   json data;
   data["schema"] = "sinsid-report-data/1";
-  data["kind"] = "identify";
-  std::string drives;
-  for (const auto& m : run->qa["metrics"]["before"]) {
-    drives += (drives.empty() ? "" : ", ") + fs::path(m.value("drive", std::string("?"))).filename().string();
-  }
-  data["title"] = "sinsid identification report: " + (drives.empty() ? dir.filename().string() : drives);
-  data["table"] = internal::IdentifySummaryTable(*run, opt.tool_version);
-  data["hashes"] = HashRows(dir, {"qa.json", "calibration.json", "trace.csv"});
+  data["kind"] = kind;
+  data["title"] = title;
+  data["table"] = std::move(table);
+  data["hashes"] = HashRows(dir, files);
   data["outages"] = json::array();
   data["figures"] = std::move(figures);
   data["omitted"] = std::move(omitted);
@@ -358,35 +354,34 @@ Status WriteIdentifyReport(const fs::path& dir, const std::string& out_html,
   return WriteHtml(std::move(data), *web, out_html, local);
 }
 
+Status WriteIdentifyReport(const fs::path& dir, const std::string& out_html,
+                           const ReportOptions& opt, ReportInfo* local) {
+  auto run = internal::ReadIdentifyRun(dir.string());
+  if (!run) return run.error();
+  run->to_value = opt.solver_to_value;
+  std::string drives;
+  for (const auto& m : run->qa["metrics"]["before"]) {
+    drives += (drives.empty() ? "" : ", ") + fs::path(m.value("drive", std::string("?"))).filename().string();
+  }
+  return WriteFolderReport(dir, *run, internal::IdentifyFigures(*run), "identify",
+                           "sinsid identification report: " + (drives.empty() ? dir.filename().string() : drives),
+                           internal::IdentifySummaryTable(*run, opt.tool_version),
+                           {"qa.json", "calibration.json", "trace.csv"}, out_html, opt, local);
+}
+
 Status WriteAllanReport(const fs::path& dir, const std::string& out_html,
                         const ReportOptions& opt, ReportInfo* local) {
   auto run = internal::ReadAllanRun(dir.string());
   if (!run) return run.error();
-  // The front end is looked up after the run's files are checked.
-  auto web = FindWebDir(opt.web_dir);
-  if (!web) return web.error();
-  local->uplot_version = UplotVersion(*web);
-  internal::ColumnStore cols;
-  json figures = json::array(), omitted = json::array();
-  if (Status s = BuildFigures(internal::AllanFigures(*run), *run, cols, &figures, &omitted, local); !s) return s;
-  json data;
-  data["schema"] = "sinsid-report-data/1";
-  data["kind"] = "allan";
   std::string inputs;
   for (const auto& i : run->allan.value("inputs", json::array())) {
     if (i.is_string()) inputs += (inputs.empty() ? "" : ", ") + fs::path(i.get<std::string>()).filename().string();
   }
-  data["title"] = "sinsid Allan report: " + (inputs.empty() ? dir.filename().string() : inputs);
-  data["table"] = internal::AllanSummaryTable(*run, opt.tool_version);
   std::vector<std::string> files = {"allan.json"};
   for (const auto& c : run->channels) files.push_back("allan_" + c.name + ".csv");
-  data["hashes"] = HashRows(dir, files);
-  data["outages"] = json::array();
-  data["figures"] = std::move(figures);
-  data["omitted"] = std::move(omitted);
-  data["columns"] = cols.json();
-  data["footer"] = Footer(*local, opt, dir);
-  return WriteHtml(std::move(data), *web, out_html, local);
+  return WriteFolderReport(dir, *run, internal::AllanFigures(*run), "allan",
+                           "sinsid Allan report: " + (inputs.empty() ? dir.filename().string() : inputs),
+                           internal::AllanSummaryTable(*run, opt.tool_version), files, out_html, opt, local);
 }
 
 }  // namespace

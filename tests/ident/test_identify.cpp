@@ -160,7 +160,8 @@ TEST(IdentSolvers, NloptFindsTheGnssNoiseScaleAndTheFisherSigmaCoversIt) {
   for (size_t i = 1; i < r->trace.size(); ++i) EXPECT_LE(r->trace[i].best, r->trace[i - 1].best);
 }
 
-solvers::IdentifyResult RunWorkflow(int threads, const std::vector<std::string>& names) {
+solvers::IdentifyResult RunWorkflow(int threads, const std::vector<std::string>& names, int max_rounds = 2,
+                                    int nlopt_evaluations = 25) {
   replay::ReplayConfig c = test::ConfigFor();
   c.filter.gnss.sigma_scale = 2.0;
   auto p = BindParameters(names, c);
@@ -171,9 +172,9 @@ solvers::IdentifyResult RunWorkflow(int threads, const std::vector<std::string>&
   }
   solvers::IdentifyOptions o;
   o.objective_options.threads = threads;
-  o.nlopt.max_evaluations = 25;
+  o.nlopt.max_evaluations = nlopt_evaluations;
   o.ceres.max_iterations = 5;
-  o.max_rounds = 2;
+  o.max_rounds = max_rounds;
   auto r = solvers::Identify({Case(c)}, {}, *p, o);
   EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.error().ToString());
   return std::move(*r);
@@ -200,8 +201,10 @@ TEST(IdentWorkflow, AutoWorkflowUpdatesObservableAndHoldsUnobservableParameters)
 
 TEST(IdentWorkflow, OutputsAreBitwiseIdenticalAcrossThreadCounts) {
   const std::vector<std::string> names = {"gnss.all.sigma_scale", "gyro.z.scale_factor_ppm"};
-  const auto a = RunWorkflow(1, names);
-  const auto b = RunWorkflow(2, names);
+  // One round with a small budget: both stages, the posterior and the scores
+  // still run, at a third of the cost (this test is the longest under ASan).
+  const auto a = RunWorkflow(1, names, 1, 12);
+  const auto b = RunWorkflow(2, names, 1, 12);
   solvers::IdentifyOptions o;
   solvers::OutputContext ctx;
   nlohmann::json qa = solvers::QaJson(a, o, ctx), qb = solvers::QaJson(b, o, ctx);
