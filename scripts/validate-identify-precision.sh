@@ -1,31 +1,34 @@
 #!/usr/bin/env bash
 # Precision of `sinsid identify` where the data suffice (issue #4, section 5):
-# a multi-drive simulated set of more than 5 h of navigation (7 seeded drives
-# of 46 min, IMU 50 Hz, GNSS 1 Hz, 150 s alignment each) with trajectories
-# that excite the parameters (full circles both ways, accelerations, stops,
-# climbs, banked turns, rolls), the same unit on every drive (shared parameters):
+# a multi-drive simulated set of 10 h of navigation (14 seeded drives of 46 min,
+# IMU 50 Hz, GNSS 1 Hz, 150 s alignment each) with trajectories that excite the
+# parameters (full circles both ways, accelerations, stops, climbs, banked
+# turns, rolls), the same unit on every drive (shared parameters):
 #   gyro  GM 0.2 deg/h, tau 720 s; scale factors 80/-60/100 ppm; misalignments 10-30 arcsec
 #   accel GM 100 ug,   tau 960 s; scale factors 150/120/-90 ppm; misalignments 12-22 arcsec
+# Why 10 h: the Cramer-Rao bound of the gyro tau is 38 % on 2 h of such driving
+# (docs/identification.md section 7.1), so about 24 % on 5 h, as wide as the 25 %
+# tolerance; on 10 h it is about 17 %. DRIVES=7 gives the 5-h set.
 # The factory config knows no scale factor or misalignment and has the paper's
 # mis-tuned GM model (tau_gyro 3000 s, tau_accel 120 s) with sigmas 1.5x off.
-# Three identifications on the same drives:
+# Three identifications of the same 22 parameters on the same drives:
 #   auto   the default workflow: NLopt (LN_BOBYQA) on the 4 shared GM parameters
 #          with the innovation likelihood, Ceres (LM) on the 18 scale factors and
 #          misalignments with the residual least squares, alternated;
-#   nlopt  NLopt alone on its natural objective: the 4 GM parameters, likelihood;
-#   ceres  Ceres alone on its natural objective: the 18 deterministic ones, residuals.
+#   ceres  Ceres (LM) alone on all 22, innovation likelihood;
+#   nlopt  NLopt (LN_BOBYQA) alone on all 22, innovation likelihood.
 # Criteria: tau within 25 %, sigma within 15 % of truth; scale factors within
 # 30 ppm, misalignments within 10 arcsec where excited; unexcited ones held.
-#   scripts/validate-identify-precision.sh [SINSID_BINARY] [OUT_DIR]
+#   [DRIVES=N] scripts/validate-identify-precision.sh [SINSID_BINARY] [OUT_DIR]
 # Defaults: build/release/tools/sinsid, results/validation/identify-precision
-# (replaced on every run). About 15 min on 2 cores (measured 880 s).
+# (replaced on every run). About 30 min on 2 cores.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 sinsid="${1:-$root/build/release/tools/sinsid}"
 out="${2:-$root/results/validation/identify-precision}"
 [[ -x "$sinsid" ]] || { echo "validate-identify-precision: $sinsid not found (build the 'sinsid' target)" >&2; exit 1; }
 rm -rf "$out" && mkdir -p "$out"
-drives=7 repeats=14 rate=50
+drives=${DRIVES:-14} repeats=14 rate=50
 
 python3 - "$out" "$drives" "$repeats" "$rate" <<'PY'
 import json, os, sys
@@ -57,7 +60,7 @@ accel_cal = {"scale_factor_ppm": [150, 120, -90],
                                      "y_z_arcsec": -12, "z_x_arcsec": 22, "z_y_arcsec": -16}}
 for d in range(drives):
     s = {"name": f"precision-{d + 1}", "seed": 4100 + d,
-         "start": {"lat_deg": 55.75, "lon_deg": 37.62, "h_m": 150.0, "heading_deg": 20.0 + 51.0 * d},
+         "start": {"lat_deg": 55.75, "lon_deg": 37.62, "h_m": 150.0, "heading_deg": (20.0 + 51.0 * d) % 360.0},
          "imu": {"rate_hz": rate, "output": "increments",
                  "gyro": {"calibration": gyro_cal, "gauss_markov": {"sigma_deg_per_h": 0.2, "tau_s": 720},
                           "angle_random_walk_deg_per_sqrt_h": 0.01},
@@ -100,9 +103,10 @@ run() {  # name, identify options...
   echo "$name $((SECONDS - t0))" >> "$out/wall_s.txt"
 }
 # Ceres at most 6 iterations per stage (10 by default) to keep the run short.
-run auto  --params "gm,$det" --solver auto --max-iterations 6
-run nlopt --params gm --solver nlopt:LN_BOBYQA --objective likelihood
-run ceres --params "$det" --solver ceres --objective residuals --max-iterations 6
+all="gm,$det"
+run auto  --params "$all" --solver auto --max-iterations 6
+run ceres --params "$all" --solver ceres --objective likelihood --max-iterations 6
+run nlopt --params "$all" --solver nlopt:LN_BOBYQA --objective likelihood --max-evals 500
 
 python3 - "$out" <<'PY'
 import json, os, sys
@@ -115,7 +119,7 @@ def tol(name, t):
     if "scale_factor" in name: return 30.0, "30 ppm"
     return 10.0, "10 arcsec"
 fails = 0
-for run in ("auto", "nlopt", "ceres"):
+for run in ("auto", "ceres", "nlopt"):
     qa = json.load(open(os.path.join(out, run, "qa.json")))
     st = ", ".join(f"{s['stage']} {s['solver']}:{s['algorithm']} {s['iterations']} it {s['evaluations']} ev ({s['termination']})"
                    for s in qa["solver"]["stages"])

@@ -145,17 +145,37 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
   double previous = std::numeric_limits<double>::infinity();
   int64_t evals = 0;
   double replay_s = 0;
+  struct Plan {
+    std::string stage, solver;
+    std::vector<Parameter> params;
+    ObjectiveKind kind;
+  };
+  // One stage: solve, move the drives' configs to the solution, record it.
+  auto run = [&](const Plan& st) -> Status {
+    ident::ObjectiveOptions oo = o.objective_options;
+    oo.kind = st.kind;
+    auto p = Problem::Create(cases, st.params, oo);
+    if (!p) return p.error();
+    auto s = RunStage(*p, st.solver, o, st.stage);
+    if (!s) return s.error();
+    p->Rebase(s->u);
+    cases = p->drives();
+    evals += p->evaluations();
+    replay_s += p->replay_seconds();
+    res.interrupted = res.interrupted || s->interrupted;
+    // One label per solver coordinate (NAME, or NAME@DRIVE for a per-drive
+    // parameter), so trace.csv has one column per coordinate.
+    std::vector<std::string> labels;
+    for (const auto& c : p->coordinates()) labels.push_back(c.label);
+    res.stages.push_back({st.stage, ident::ToString(st.kind), std::move(labels), std::move(*s)});
+    return {};
+  };
+  const auto S = Subset(params, ident::ParamClass::kStochastic);
+  const auto D = Subset(params, ident::ParamClass::kDeterministic);
   const int rounds = auto_mode ? std::max(1, o.max_rounds) : 1;
   for (int round = 0; round < rounds && !res.interrupted; ++round) {
-    struct Plan {
-      std::string stage, solver;
-      std::vector<Parameter> params;
-      ObjectiveKind kind;
-    };
     std::vector<Plan> plan;
     if (auto_mode) {
-      const auto S = Subset(params, ident::ParamClass::kStochastic);
-      const auto D = Subset(params, ident::ParamClass::kDeterministic);
       if (!S.empty()) plan.push_back({"stochastic", "nlopt:" + o.nlopt.algorithm, S, ObjectiveKind::kInnovationLikelihood});
       if (!D.empty()) plan.push_back({"deterministic", "ceres", D, ObjectiveKind::kResidualLeastSquares});
     } else {
@@ -163,22 +183,7 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
     }
     for (const Plan& st : plan) {
       if (res.interrupted) break;
-      ident::ObjectiveOptions oo = o.objective_options;
-      oo.kind = st.kind;
-      auto p = Problem::Create(cases, st.params, oo);
-      if (!p) return p.error();
-      auto s = RunStage(*p, st.solver, o, st.stage);
-      if (!s) return s.error();
-      p->Rebase(s->u);
-      cases = p->drives();
-      evals += p->evaluations();
-      replay_s += p->replay_seconds();
-      res.interrupted = res.interrupted || s->interrupted;
-      // One label per solver coordinate (NAME, or NAME@DRIVE for a per-drive
-      // parameter), so trace.csv has one column per coordinate.
-      std::vector<std::string> labels;
-      for (const auto& c : p->coordinates()) labels.push_back(c.label);
-      res.stages.push_back({st.stage, ident::ToString(st.kind), std::move(labels), std::move(*s)});
+      if (Status s = run(st); !s) return s.error();
     }
     res.rounds = round + 1;
     if (!auto_mode || res.interrupted) break;
@@ -192,7 +197,6 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
     previous = e.objective;
     if (change < o.round_tolerance) break;
   }
-
   // Posterior over every parameter: Fisher information of the likelihood.
   auto full = Problem::Create(cases, params, likelihood);
   if (!full) return full.error();

@@ -161,8 +161,13 @@ void PrimaryProcessor::Init() {
   R_b_s_ = stream_.q_b_s.normalized().toRotationMatrix();
   nominal_dt_ns_ = std::max<TimeNs>(1, static_cast<TimeNs>(std::llround(1e9 / stream_.raw_rate_hz)));
   gap_threshold_ns_ = static_cast<TimeNs>(std::llround(c.dropout.gap_factor * static_cast<double>(nominal_dt_ns_)));
-  spike_z2_ = ChiSquareUpperQuantile(c.spike.false_alarm_probability, 1.0);
   lambda_scale_ = std::min(1.0, 1.0 / (c.predictor.noise_scale_time_constant_s * stream_.raw_rate_hz));
+  // z = e / sigma with sigma2 the EWMA (3.2): sigma2 / var(e) is about
+  // chi2_nu / nu with nu = (2 - lambda) / lambda (the EWMA's variance 2 lambda /
+  // (2 - lambda) of a Gaussian second moment), so z is Student t_nu, not N(0, 1):
+  // PP eq. (3.3). At 50 Hz and 1 s, nu = 99 and the threshold (P_fa 1e-6) 27.2, not 23.9.
+  const double nu_scale = (2.0 - lambda_scale_) / lambda_scale_;
+  spike_z2_ = StudentTSquaredUpperQuantile(c.spike.false_alarm_probability, nu_scale);
   const double clip = c.predictor.noise_scale_clip_sigma;
   clip2_ = clip * clip;
   inv_kappa_ = 1.0 / ClippedSecondMoment(clip);
@@ -526,6 +531,7 @@ double PrimaryProcessor::FilterChannel(
       // The true value is at least the recorded (limit) value in magnitude (PP §5.3).
       clean = u;
     }
+    if (type == FaultType::kSpike) f.withheld[cu] += u - clean;
     if (f.open_type[cu] == fault) {
       if (f.open_event[cu] >= 0) ++log_[static_cast<size_t>(f.open_event[cu])].duration_samples;
       ++counts_.samples[static_cast<size_t>(fault)];
@@ -573,11 +579,18 @@ double PrimaryProcessor::FilterChannel(
     f.open_event[cu] = -1;
     f.last_good[cu] = u;
     *predicted = u;
-    return u;
+    // The samples replaced while this looked like a spike were the start of
+    // the step, i.e. good data: return what was withheld with this sample, so
+    // the integrated increment (attitude, velocity) is not shifted by the
+    // replacements (a 2-sample onset at 50 Hz in a manoeuvre: ~50 urad).
+    const double out = u + f.withheld[cu];
+    f.withheld[cu] = 0.0;
+    return out;
   }
 
   // Accepted sample: quantum estimate (PP §5.6), predictor (PP eq. 3.1) and robust scale (PP eq. 3.4).
   if (run_restarted) QuantumStep(cu, step);
+  f.withheld[cu] = 0.0;  // a spike episode that ended here was a spike
   f.open_type[cu] = -1;
   f.open_event[cu] = -1;
   f.level[cu] = p + cfg.predictor.alpha * e;
@@ -718,6 +731,7 @@ __attribute__((always_inline)) inline bool PrimaryProcessor::FilterOffFast(const
   if (!fast_clean_) {
     diag_.fault.fill(-1);
     f_.outlier_run.fill(0);
+    f_.withheld.fill(0.0);
     f_.open_type.fill(-1);
     f_.open_event.fill(-1);
     fast_clean_ = true;
@@ -799,6 +813,7 @@ __attribute__((always_inline)) inline bool PrimaryProcessor::FilterFast(const do
   if (!fast_clean_) {  // still as the last fast-path sample left them otherwise
     diag_.fault.fill(-1);
     f.outlier_run.fill(0);
+    f.withheld.fill(0.0);
     f.open_type.fill(-1);
     f.open_event.fill(-1);
     fast_clean_ = true;

@@ -68,6 +68,54 @@ double ChiSquareUpperQuantile(double p_upper, double dof) {
   return 0.5 * (lo + hi);
 }
 
+double RegularizedBeta(double a, double b, double x) {
+  assert(a > 0.0 && b > 0.0);
+  if (x <= 0.0) return 0.0;
+  if (x >= 1.0) return 1.0;
+  if (x > (a + 1.0) / (a + b + 2.0)) return 1.0 - RegularizedBeta(b, a, 1.0 - x);
+  // I_x(a, b) = x^a (1-x)^b / (a B(a, b)) / (1 + d_1 / (1 + d_2 / (1 + ...))),
+  //   d_2m+1 = -(a+m)(a+b+m) x / ((a+2m)(a+2m+1)),  d_2m = m(b-m) x / ((a+2m-1)(a+2m))
+  // (Abramowitz & Stegun 26.5.8), evaluated by the modified Lentz method.
+  const double log_prefactor = a * std::log(x) + b * std::log1p(-x) - std::log(a) -
+                               (std::lgamma(a) + std::lgamma(b) - std::lgamma(a + b));
+  // Continued fraction f = 0 + a_1/(1 + a_2/(1 + ...)), a_1 = 1, a_j = d_{j-1}.
+  constexpr double kTiny = 1e-300;
+  double f = kTiny, c = kTiny, d = 0.0;
+  for (int j = 1; j < 10000; ++j) {
+    const int n = j - 1;  // index of d_n in a_j = d_n
+    const int m = n / 2;
+    const double num = n == 0       ? 1.0
+                       : n % 2 == 0 ? m * (b - m) * x / ((a + 2.0 * m - 1.0) * (a + 2.0 * m))
+                                    : -(a + m) * (a + b + m) * x / ((a + 2.0 * m) * (a + 2.0 * m + 1.0));
+    d = 1.0 + num * d;
+    if (std::fabs(d) < kTiny) d = kTiny;
+    d = 1.0 / d;
+    c = 1.0 + num / c;
+    if (std::fabs(c) < kTiny) c = kTiny;
+    const double delta = c * d;
+    f *= delta;
+    if (j > 1 && std::fabs(delta - 1.0) < 1e-16) break;
+  }
+  return std::exp(log_prefactor) * f;
+}
+
+double StudentTSquaredUpperTail(double x, double dof) {
+  assert(dof > 0.0);
+  if (x <= 0.0) return 1.0;
+  return RegularizedBeta(0.5 * dof, 0.5, dof / (dof + x));
+}
+
+double StudentTSquaredUpperQuantile(double p_upper, double dof) {
+  assert(p_upper > 0.0 && p_upper < 1.0 && dof > 0.0);
+  double lo = 0.0, hi = 1.0;
+  while (StudentTSquaredUpperTail(hi, dof) > p_upper) hi *= 2.0;
+  for (int it = 0; it < 200 && hi - lo > 1e-13 * hi; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    if (StudentTSquaredUpperTail(mid, dof) > p_upper) lo = mid; else hi = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
 double CramerVonMisesAsymptoticCdf(double x) {
   if (x <= 0.0) return 0.0;
   double sum = 0.0;

@@ -71,11 +71,7 @@ void Print(const solvers::IdentifyResult& r, const std::vector<double>& tv) {
 // Each solver alone on its natural objective, deterministic first: Ceres (LM)
 // on the three calibration parameters with the residual least squares under
 // the factory GM model, then NLopt (BOBYQA) on the four GM parameters with
-// the innovation likelihood from the Ceres field config. (The default
-// alternation, stochastic first, is trapped on these two drives: NLopt first
-// inflates the gyro drift sigma to 0.70 deg/h to explain the unmodelled
-// scale-factor error, under which Ceres finds the gyro z scale factor at
-// 3 +- 21 ppm instead of 100; docs/identification.md section 7.3.)
+// the innovation likelihood from the Ceres field config.
 TEST(IdentifyPrecision, TwoDrivesCeresThenNloptWithinThreePosteriorSigma) {
   const sim::SimulationResult d1 = sinsid::test::Simulate(Scenario(31, 20.0));
   const sim::SimulationResult d2 = sinsid::test::Simulate(Scenario(32, 200.0));
@@ -124,6 +120,39 @@ TEST(IdentifyPrecision, TwoDrivesCeresThenNloptWithinThreePosteriorSigma) {
   EXPECT_TRUE(rd->parameters[1].updated) << "gyro x misalignment to body z";
   EXPECT_TRUE(rs->parameters[1].updated) << "gyro drift sigma";
   EXPECT_TRUE(rs->parameters[3].updated) << "accel bias sigma";
+}
+
+// The default workflow on the same drives and the same seven parameters:
+// NLopt on the GM parameters, Ceres on the three calibration parameters,
+// alternated.
+TEST(IdentifyPrecision, TwoDrivesDefaultWorkflowWithinThreePosteriorSigma) {
+  const sim::SimulationResult d1 = sinsid::test::Simulate(Scenario(31, 20.0));
+  const sim::SimulationResult d2 = sinsid::test::Simulate(Scenario(32, 200.0));
+  const test::GmTruth truth;
+  const test::GmTruth start{.gyro_tau_s = 3000.0, .gyro_sigma_deg_per_h = 0.3, .accel_tau_s = 120.0, .accel_sigma_ug = 150.0};
+  const replay::ReplayConfig c = test::ConfigWithGm(start, kRateHz);
+  std::vector<std::string> names = test::GmNames();
+  std::vector<double> tv = test::GmValues(truth);
+  for (const char* n : {"gyro.z.scale_factor_ppm", "gyro.x.misalignment_z_arcsec", "accel.z.scale_factor_ppm"}) names.push_back(n);
+  for (double v : {kGyroZScalePpm, kGyroXzArcsec, kAccelZScalePpm}) tv.push_back(v);
+  auto pp = BindParameters(names, c);
+  ASSERT_TRUE(pp.ok()) << pp.error().ToString();
+  solvers::IdentifyOptions o;  // solver "auto"
+  o.ceres.max_iterations = 6;
+  o.nlopt.max_evaluations = 80;
+  auto r = solvers::Identify({{"d1", &d1.drive, c, nullptr}, {"d2", &d2.drive, c, nullptr}}, {}, *pp, o);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  Print(*r, tv);
+  for (size_t i = 0; i < tv.size(); ++i) {
+    const auto& q = r->parameters[i];
+    if (q.updated) {
+      EXPECT_LT(std::abs(q.estimate - tv[i]), 3.0 * q.sigma) << q.name;
+    }
+  }
+  EXPECT_TRUE(r->parameters[1].updated) << "gyro drift sigma";
+  EXPECT_TRUE(r->parameters[3].updated) << "accel bias sigma";
+  EXPECT_TRUE(r->parameters[4].updated) << "gyro z scale factor";
+  EXPECT_TRUE(r->parameters[5].updated) << "gyro x misalignment to body z";
 }
 
 }  // namespace

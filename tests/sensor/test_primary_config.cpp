@@ -94,7 +94,10 @@ TEST(PrimaryConfig, CreateChecksTheStream) {
   auto ok = PrimaryProcessor::Create(c, s, {});
   ASSERT_TRUE(ok.ok());
   EXPECT_EQ(ok->decimation_factor(), 5);
-  EXPECT_NEAR(ok->spike_threshold_z2(), 23.9281, 1e-3);
+  // P_fa 1e-6 for z ~ t_nu, nu = (2 - lambda) / lambda = 1999 (1 s at 1 kHz):
+  // t = z + (z^3 + z) / (4 nu) + (5 z^5 + 16 z^3 + 3 z) / (96 nu^2) with
+  // z = 4.891638 (A&S 26.7.5) gives t^2 = 24.0780; chi2_1 would be 23.9281.
+  EXPECT_NEAR(ok->spike_threshold_z2(), 24.0780, 1e-3);
   ImuCalibration bad;
   bad.gyro.scale_factor = Vec3(-1.0, 0.0, 0.0);  // K singular
   EXPECT_FALSE(PrimaryProcessor::Create(c, s, bad).ok());

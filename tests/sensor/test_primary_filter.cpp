@@ -303,7 +303,17 @@ TEST(RobustFilter, StepsSmallByCusumLargeByPersistentOutliers) {
     if (e.channel == 1) {
       EXPECT_NE(e.type, FaultType::kSpike) << e.sample_index;
     }
-  for (int64_t i = big_at + c.spike.max_length_samples; i < big_at + 100; ++i)
+  // The first max_length samples were replaced while the step looked like a
+  // spike; the reset sample returns what they withheld, so the integral over
+  // the onset is the raw one, and after it the output is the raw signal.
+  double sum_clean = 0.0, sum_raw = 0.0;
+  for (int64_t i = big_at; i <= big_at + c.spike.max_length_samples; ++i) {
+    sum_clean += r.cleaned[static_cast<size_t>(i)][1];
+    sum_raw += imu.records[static_cast<size_t>(i)].gyro[1];
+  }
+  EXPECT_NEAR(sum_clean, sum_raw, 1e-12 * std::abs(sum_raw));
+  EXPECT_NE(r.cleaned[static_cast<size_t>(big_at)][1], imu.records[static_cast<size_t>(big_at)].gyro[1]);
+  for (int64_t i = big_at + c.spike.max_length_samples + 1; i < big_at + 100; ++i)
     EXPECT_EQ(r.cleaned[static_cast<size_t>(i)][1], imu.records[static_cast<size_t>(i)].gyro[1]);
   EXPECT_LE(CountType(p, FaultType::kStep), 4);
 }

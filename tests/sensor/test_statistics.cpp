@@ -25,6 +25,24 @@ TEST(Statistics, ChiSquareQuantilesMatchTables) {
   }
 }
 
+TEST(Statistics, StudentTQuantilesMatchTables) {
+  // Two-sided t quantiles (tables of Student's t; t^2 is F(1, dof)).
+  EXPECT_NEAR(std::sqrt(StudentTSquaredUpperQuantile(0.05, 10.0)), 2.228139, 1e-5);
+  EXPECT_NEAR(std::sqrt(StudentTSquaredUpperQuantile(0.01, 30.0)), 2.749996, 1e-5);
+  EXPECT_NEAR(std::sqrt(StudentTSquaredUpperQuantile(0.001, 60.0)), 3.460200, 1e-5);
+  EXPECT_NEAR(std::sqrt(StudentTSquaredUpperQuantile(0.1, 1.0)), 6.313752, 1e-5);  // Cauchy: tan(0.45 pi)
+  // dof 1 (Cauchy) and dof 2 in closed form; dof -> inf: chi2_1.
+  for (double t : {0.1, 1.0, 4.0, 30.0}) {
+    EXPECT_NEAR(StudentTSquaredUpperTail(t * t, 1.0), 1.0 - 2.0 / M_PI * std::atan(t), 1e-13);
+    EXPECT_NEAR(StudentTSquaredUpperTail(t * t, 2.0), 1.0 - t / std::sqrt(2.0 + t * t), 1e-13);
+  }
+  EXPECT_NEAR(StudentTSquaredUpperQuantile(1e-6, 1e7), ChiSquareUpperQuantile(1e-6, 1.0), 1e-4);
+  // Regularized beta: I_x(1, 1) = x, I_x(a, 1) = x^a, symmetry.
+  EXPECT_NEAR(RegularizedBeta(1.0, 1.0, 0.3), 0.3, 1e-14);
+  EXPECT_NEAR(RegularizedBeta(2.5, 1.0, 0.7), std::pow(0.7, 2.5), 1e-14);
+  EXPECT_NEAR(RegularizedBeta(3.0, 5.0, 0.4) + RegularizedBeta(5.0, 3.0, 0.6), 1.0, 1e-14);
+}
+
 TEST(Statistics, NormalQuantile) {
   EXPECT_NEAR(NormalUpperQuantile(0.025), 1.959964, 1e-6);
   EXPECT_NEAR(NormalUpperQuantile(0.5), 0.0, 1e-12);

@@ -295,6 +295,9 @@ struct FilterBank {
   alignas(16) A6<int64_t> gof_start_index{};
   alignas(16) A6<TimeNs> gof_start_t_ns{};
   alignas(16) A6<int32_t> outlier_run{};
+  // Sum of (u - replacement) over the open spike episode: returned with the
+  // sample that turns the episode into a step, so the integral is kept (PP §5.5).
+  alignas(16) A6<double> withheld{};
   alignas(16) A6<uint32_t> gof_n{};
   A6<int8_t> open_type{};  // FaultType of the open episode, -1 none
   A6<bool> smoother_init{}, init{};

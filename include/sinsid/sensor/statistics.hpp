@@ -21,6 +21,15 @@ double ChiSquareUpperTail(double x, double dof);
 /// x such that P(chi2_dof > x) = p_upper (bisection on ChiSquareUpperTail).
 double ChiSquareUpperQuantile(double p_upper, double dof);
 
+/// Regularized incomplete beta I_x(a, b), a, b > 0, x in [0, 1] (continued
+/// fraction, Lentz; the symmetry I_x(a, b) = 1 - I_{1-x}(b, a) where it converges slowly).
+double RegularizedBeta(double a, double b, double x);
+/// P(T^2 > x) for Student's t with `dof` degrees of freedom, i.e. the upper
+/// tail of F(1, dof): I_{dof/(dof+x)}(dof/2, 1/2).
+double StudentTSquaredUpperTail(double x, double dof);
+/// x such that P(T^2 > x) = p_upper (bisection); -> chi2_1 quantile as dof -> inf.
+double StudentTSquaredUpperQuantile(double p_upper, double dof);
+
 /// Asymptotic (n -> inf) CDF of the Cramer-von Mises omega^2 statistic for a
 /// fully specified continuous null (Csorgo & Faraway 1996, eq. 1.2):
 ///   V(x) = sum_k Gamma(k+1/2)/(Gamma(k+1) pi^(3/2) sqrt(x)) sqrt(4k+1)
