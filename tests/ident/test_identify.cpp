@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <thread>
 
 #include "replay/replay_test_util.hpp"
 #include "sinsid/ident/problem.hpp"
@@ -158,6 +159,34 @@ TEST(IdentSolvers, NloptFindsTheGnssNoiseScaleAndTheFisherSigmaCoversIt) {
   EXPECT_LT(r->final_objective, r->initial_objective);
   // The trace is monotone in "best".
   for (size_t i = 1; i < r->trace.size(); ++i) EXPECT_LE(r->trace[i].best, r->trace[i - 1].best);
+}
+
+// NLopt's stochastic algorithms draw from its Mersenne twister, whose state
+// is thread-local in NLopt 2.7 (libnlopt's TLS segment holds it), and the
+// adapter seeds it on the solving thread before every start: two solves on
+// two threads at once give the same bits as one alone.
+TEST(IdentSolvers, NloptStochasticSolvesAreRepeatableWhenRunConcurrently) {
+  replay::ReplayConfig c = test::ConfigFor();
+  c.filter.gnss.sigma_scale = 2.5;
+  solvers::NloptOptions o;
+  o.algorithm = "GN_CRS2_LM";  // initial population and every trial point drawn at random
+  o.max_evaluations = 24;
+  o.seed = 7;
+  auto solve = [&](Eigen::VectorXd* u) {
+    Problem p = Make({"gnss.all.sigma_scale"}, ObjectiveKind::kInnovationLikelihood, c, 1);
+    auto r = solvers::SolveWithNlopt(p, p.StartPoint(), o);
+    ASSERT_TRUE(r.ok()) << r.error().ToString();
+    *u = r->u;
+  };
+  Eigen::VectorXd alone, a, b;
+  solve(&alone);
+  std::thread ta([&] { solve(&a); });
+  std::thread tb([&] { solve(&b); });
+  ta.join();
+  tb.join();
+  ASSERT_EQ(alone.size(), 1);
+  EXPECT_EQ(std::memcmp(alone.data(), a.data(), sizeof(double)), 0) << alone[0] << " vs " << a[0];
+  EXPECT_EQ(std::memcmp(alone.data(), b.data(), sizeof(double)), 0) << alone[0] << " vs " << b[0];
 }
 
 solvers::IdentifyResult RunWorkflow(int threads, const std::vector<std::string>& names, int max_rounds = 2,

@@ -82,8 +82,9 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
       auto d = io::ReadDriveFile(a->drive);
       if (!d) return Fail(d.error());
       replay::ReferenceTrajectory ref;
+      sim::Truth sim_truth;  // kept for the report curves (simulator truth files only)
       if (!a->truth.empty()) {
-        auto t = LoadReference(a->truth);
+        auto t = LoadReference(a->truth, a->report ? &sim_truth : nullptr);
         if (!t) return Fail(t.error());
         ref = std::move(*t);
       }
@@ -104,11 +105,8 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
         opt.drive = &*d;
         opt.overwrite = true;  // checked above: absent, or --force
         report::TruthSeries truth;
-        std::error_code ec;
-        if (!a->truth.empty() && !std::filesystem::is_directory(a->truth, ec)) {
-          auto t = LoadTruthSeries(a->truth);
-          if (!t) return Fail(t.error());
-          truth = std::move(*t);
+        if (!sim_truth.records.empty()) {
+          truth = TruthSeriesFromTruth(sim_truth);
           opt.truth = &truth;
         }
         if (Status s = WriteRunReport(a->out, RunReportPath(a->out), opt); !s) return Fail(s.error());

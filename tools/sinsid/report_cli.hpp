@@ -15,26 +15,29 @@
 namespace sinsid::cli {
 
 /// Simulator truth resampled for display (<= ~10 Hz).
-inline Expected<report::TruthSeries> LoadTruthSeries(const std::string& path) {
-  auto t = sim::ReadTruth(path);
-  if (!t) return t.error();
+inline report::TruthSeries TruthSeriesFromTruth(const sim::Truth& t) {
   report::TruthSeries truth;
-  const size_t k = std::max<size_t>(1, static_cast<size_t>(t->rate_hz / 10.0));
-  for (size_t i = 0; i < t->records.size(); i += k) {
-    const auto& r = t->records[i];
+  const size_t k = std::max<size_t>(1, static_cast<size_t>(t.rate_hz / 10.0));
+  for (size_t i = 0; i < t.records.size(); i += k) {
+    const auto& r = t.records[i];
     truth.t_s.push_back(NsToS(r.t_ns));
     truth.position.push_back({r.lat_rad, r.lon_rad, r.h_m});
     truth.v_enu_mps.emplace_back(r.v_enu_mps[0], r.v_enu_mps[1], r.v_enu_mps[2]);
     truth.euler_deg.emplace_back(r.heading_rad * kRadToDeg, r.pitch_rad * kRadToDeg, r.roll_rad * kRadToDeg);
     Vec3 g, f;
     for (int j = 0; j < 3; ++j) {
-      g[j] = (t->gyro_turn_on_bias_radps[j] + r.gyro_gm_radps[j]) / kDegPerHToRadPerS;
-      f[j] = (t->accel_turn_on_bias_mps2[j] + r.accel_gm_mps2[j]) / kUgToMps2;
+      g[j] = (t.gyro_turn_on_bias_radps[j] + r.gyro_gm_radps[j]) / kDegPerHToRadPerS;
+      f[j] = (t.accel_turn_on_bias_mps2[j] + r.accel_gm_mps2[j]) / kUgToMps2;
     }
     truth.gyro_drift_deg_per_h.push_back(g);
     truth.accel_bias_ug.push_back(f);
   }
   return truth;
+}
+inline Expected<report::TruthSeries> LoadTruthSeries(const std::string& path) {
+  auto t = sim::ReadTruth(path);
+  if (!t) return t.error();
+  return TruthSeriesFromTruth(*t);
 }
 
 /// Report options every command shares: version, and the identification
