@@ -7,6 +7,7 @@
 #include "sinsid/align/align.hpp"
 #include "sinsid/earth/earth.hpp"
 #include "sinsid/filter/eskf.hpp"
+#include "sinsid/filter/rts.hpp"
 
 namespace sinsid::replay {
 namespace {
@@ -118,6 +119,9 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
   double truth_h2 = 0.0;
   int64_t truth_n = 0;
 
+  // RTS smoother (ReplayConfig::output_smoothed): the filter records every
+  // covariance step from the start of navigation; backward pass at the end.
+  filter::RtsRecorderT<N> rts;
   ins::Mechanization mech(ell, ins::IntegrationMethod::kFirstOrder,
                           c.wander_azimuth ? ins::NavFrame::WanderAzimuth() : ins::NavFrame::Enu());
   Kf kf(ell);
@@ -206,6 +210,19 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
         }
       }
       kf.SetCovariance(P);
+    }
+    if (c.output_smoothed) {
+      // One step per covariance interval (at least one per navigation epoch).
+      const double span_s = std::max(0.0, NsToS(recs.back().t_ns - t_ns));
+      const size_t steps = static_cast<size_t>(span_s / fcfg.covariance_dt_s * 1.02) + 64;
+      const double gib = static_cast<double>(steps) * sizeof(typename filter::RtsRecorderT<N>::Step) / 1073741824.0;
+      if (gib > 8.0) {
+        return BadInput(d.meta.name, 0, "output.smoothed",
+                        "the smoother would need " + std::to_string(gib) + " GiB for " + std::to_string(steps) +
+                            " covariance steps; use a larger filter.covariance_dt_s or fewer states");
+      }
+      rts.Reserve(steps);
+      kf.AttachRecorder(&rts);
     }
     return {};
   };
@@ -353,6 +370,37 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
   }
   if (phase != Phase::kNav) {
     return BadInput(d.meta.name, 0, "timing", "drive ends before the alignment is complete");
+  }
+  if (c.output_smoothed) {
+    typename filter::RtsRecorderT<N>::Smoothed sm;
+    if (Status s = rts.Smooth(ell, &sm); !s) return s;
+    ReferenceCursor cur(ref);
+    double h2 = 0.0;
+    int64_t hn = 0;
+    TimeNs next_ns = tm.nav_ns;
+    out->nav_smoothed.reserve(out->nav.size() + 16);
+    for (size_t k = 0; k < sm.t_ns.size(); ++k) {
+      const ins::NavState& st = sm.nav[k];
+      io::GeodeticPosition tp;
+      const bool has_tp = cur.At(sm.t_ns[k], &tp);
+      double dh2 = 0.0;
+      if (has_tp) {
+        const earth::Radii r = earth::RadiiOfCurvature(ell, tp.lat_rad);
+        const double de = (st.lon_rad - tp.lon_rad) * (r.R_prime_vertical_m + tp.h_m) * std::cos(tp.lat_rad);
+        const double dn = (st.lat_rad - tp.lat_rad) * (r.R_meridian_m + tp.h_m);
+        dh2 = de * de + dn * dn;
+        size_t w = 0;
+        if (InWindow(windows, sm.t_ns[k], &w)) {
+          out->truth_smoothed_outage_max_m = std::max(out->truth_smoothed_outage_max_m, std::sqrt(dh2));
+        }
+      }
+      if (out_step_ns == 0 || sm.t_ns[k] >= next_ns) {
+        out->nav_smoothed.push_back(MakeRow(st));
+        next_ns += out_step_ns;
+        if (has_tp) h2 += dh2, ++hn;
+      }
+    }
+    if (hn > 0) out->truth_smoothed_horizontal_rms_m = std::sqrt(h2 / static_cast<double>(hn));
   }
   out->filter_stats = kf.stats();
   out->innovation_objective = kf.stats().objective_sum;

@@ -97,6 +97,7 @@ Expected<ReplayConfig> ReplayConfigFromJson(const nlohmann::json& j, const std::
     if (j.contains("output")) {
       for (const auto& [k, v] : j["output"].items()) {
         if (k == "nav_rate_hz") c.nav_output_rate_hz = v.get<double>();
+        else if (k == "smoothed") c.output_smoothed = v.get<bool>();
         else return KeyError(where, "output." + k, "unknown key");
       }
     }
@@ -123,7 +124,7 @@ nlohmann::json ToJson(const ReplayConfig& c) {
   for (const auto& w : c.outages) o.push_back({{"start_s", w.start_s}, {"length_s", w.length_s}});
   j["outages"] = o;
   j["outage_every"] = {{"period_s", c.outage_every_period_s}, {"length_s", c.outage_every_length_s}};
-  j["output"] = {{"nav_rate_hz", c.nav_output_rate_hz}};
+  j["output"] = {{"nav_rate_hz", c.nav_output_rate_hz}, {"smoothed", c.output_smoothed}};
   return j;
 }
 
@@ -133,8 +134,8 @@ Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const 
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) return IoError(dir, "cannot create output folder: " + ec.message());
-  const char* files[] = {"nav.csv", "sensor_estimates.csv", "innovations.csv", "faults.csv", "summary.json",
-                         "config.resolved.json"};
+  const char* files[] = {"nav.csv", "nav_smoothed.csv", "sensor_estimates.csv", "innovations.csv", "faults.csv",
+                         "summary.json", "config.resolved.json"};
   if (!overwrite) {
     for (const char* f : files) {
       if (fs::exists(fs::path(dir) / f)) {
@@ -145,14 +146,20 @@ Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const 
   auto open = [&](const char* name) {
     return std::unique_ptr<std::FILE, int (*)(std::FILE*)>(std::fopen((fs::path(dir) / name).c_str(), "w"), &std::fclose);
   };
-  {
-    auto f = open("nav.csv");
-    if (!f) return IoError(dir, "cannot write nav.csv");
+  // nav.csv, and nav_smoothed.csv (same columns) when the smoother ran.
+  auto write_nav = [&](const char* name, const std::vector<NavRow>& rows) -> Status {
+    auto f = open(name);
+    if (!f) return IoError(dir, std::string("cannot write ") + name);
     std::fputs("time_s,lat_deg,lon_deg,h_m,ve_mps,vn_mps,vu_mps,heading_deg,pitch_deg,roll_deg\n", f.get());
-    for (const auto& n : r.nav) {
+    for (const auto& n : rows) {
       std::fprintf(f.get(), "%.4f,%.10f,%.10f,%.4f,%.5f,%.5f,%.5f,%.5f,%.6f,%.6f\n", n.t_s, n.lat_deg, n.lon_deg, n.h_m,
                    n.ve_mps, n.vn_mps, n.vu_mps, n.heading_deg, n.pitch_deg, n.roll_deg);
     }
+    return {};
+  };
+  if (Status st = write_nav("nav.csv", r.nav); !st) return st;
+  if (cfg.output_smoothed) {
+    if (Status st = write_nav("nav_smoothed.csv", r.nav_smoothed); !st) return st;
   }
   {
     auto f = open("sensor_estimates.csv");
@@ -236,6 +243,11 @@ Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const 
     s["metrics"]["truth_horizontal_rms_m"] = r.truth_horizontal_rms_m;
     s["metrics"]["truth_outage_ds_rms_m"] = r.truth_outage_ds_rms_m;
     s["metrics"]["truth_outage_ds_max_m"] = r.truth_outage_ds_max_m;
+  }
+  if (cfg.output_smoothed) {
+    s["smoother"] = {{"rows", r.nav_smoothed.size()}};
+    if (r.truth_smoothed_horizontal_rms_m >= 0) s["smoother"]["truth_horizontal_rms_m"] = r.truth_smoothed_horizontal_rms_m;
+    if (r.truth_smoothed_outage_max_m >= 0) s["smoother"]["truth_outage_max_m"] = r.truth_smoothed_outage_max_m;
   }
   s["faults"] = {{"logged", r.faults.size()}, {"episodes", r.fault_counts.total_episodes()}};
   s["run"] = {{"wall_time_s", wall_time_s}};  // the only field that varies between identical runs

@@ -1,18 +1,21 @@
 #!/usr/bin/env bash
 # End to end: simulate a small drive, replay it with an outage through the CLI,
 # validate summary.json against schemas/replay-summary.schema.json, check that
-# config.resolved.json loads back, that a second run gives identical outputs,
+# config.resolved.json loads back (with output.smoothed from --smooth), that a
+# second run gives identical outputs,
 # and that existing outputs are not overwritten without --force.
 set -euo pipefail
 sinsid=$1 src=$2 work=$3
 rm -rf "$work" && mkdir -p "$work"
 "$sinsid" simulate "$src/tests/replay/data/small-scenario.json" -o "$work/d.sdrv" --truth "$work/d.truth"
-"$sinsid" replay "$work/d.sdrv" --truth "$work/d.truth" --outage 90:20 -o "$work/a"
+"$sinsid" replay "$work/d.sdrv" --truth "$work/d.truth" --outage 90:20 --smooth -o "$work/a"
 python3 - "$src/schemas/replay-summary.schema.json" "$work/a/summary.json" <<'PY'
 import json, sys, jsonschema
 schema, doc = (json.load(open(p)) for p in sys.argv[1:3])
 jsonschema.validate(doc, schema)
 assert len(doc["outages"]) == 1 and doc["outages"][0]["gnss_epochs"] >= 19, doc["outages"]
+sm = doc["smoother"]  # --smooth: nav_smoothed.csv, scored against the truth
+assert sm["rows"] > 0 and sm["truth_outage_max_m"] < doc["outages"][0]["truth_max_circular_error_m"], (sm, doc["outages"])
 bad = dict(doc); bad["unexpected"] = 1
 try:
     jsonschema.validate(bad, schema); sys.exit("schema accepted an unknown key")
@@ -20,7 +23,7 @@ except jsonschema.ValidationError:
     pass
 PY
 "$sinsid" replay "$work/d.sdrv" --config "$work/a/config.resolved.json" --truth "$work/d.truth" -o "$work/b"
-for f in nav.csv sensor_estimates.csv innovations.csv faults.csv config.resolved.json; do
+for f in nav.csv nav_smoothed.csv sensor_estimates.csv innovations.csv faults.csv config.resolved.json; do
   cmp "$work/a/$f" "$work/b/$f"
 done
 # summary.json differs only in run.wall_time_s

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <new>
@@ -146,6 +147,33 @@ TEST(Replay, OutagesAreScoredAgainstGnssAndTruth) {
   ASSERT_GE(p->outages.size(), 2u);
   EXPECT_DOUBLE_EQ(p->outages[0].start_s, 250.0);
   EXPECT_DOUBLE_EQ(p->outages[1].start_s, 350.0);
+}
+
+// The RTS smoother (output_smoothed) over the same drive: inside a 40 s
+// outage the smoothed solution is tied to the fixes on both sides, so its
+// largest error against truth is far below the filter's free-inertial one.
+TEST(Replay, RtsSmootherBridgesAnOutage) {
+  const auto& s = Sim2();
+  const ReferenceTrajectory ref = test::Reference(s.truth);
+  ReplayConfig c = test::ConfigFor();
+  c.outages = {{300.0, 40.0}};
+  c.output_smoothed = true;
+  auto r = Replay(s.drive, c, &ref);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  ASSERT_EQ(r->outages.size(), 1u);
+  EXPECT_NEAR(static_cast<double>(r->nav_smoothed.size()), static_cast<double>(r->nav.size()), 2.0);
+  const double filtered_max = r->outages[0].truth_max_circular_error_m;
+  std::printf("outage max vs truth: filtered %.3f m, smoothed %.3f m; horizontal RMS %.3f -> %.3f m\n", filtered_max,
+              r->truth_smoothed_outage_max_m, r->truth_horizontal_rms_m, r->truth_smoothed_horizontal_rms_m);
+  EXPECT_GT(r->truth_smoothed_outage_max_m, 0.0);
+  EXPECT_LT(r->truth_smoothed_outage_max_m, 0.5 * filtered_max);
+  EXPECT_LT(r->truth_smoothed_horizontal_rms_m, r->truth_horizontal_rms_m);
+  // The forward solution does not depend on whether the smoother ran.
+  c.output_smoothed = false;
+  auto f = Replay(s.drive, c, &ref);
+  ASSERT_TRUE(f.ok());
+  EXPECT_TRUE(SameNav(*r, *f));
+  EXPECT_TRUE(f->nav_smoothed.empty());
 }
 
 TEST(Replay, BadConfigNamesTheKey) {

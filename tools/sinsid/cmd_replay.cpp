@@ -1,5 +1,5 @@
 // sinsid replay DRIVE [--config FILE] [--outage START_S:LENGTH_S]...
-//               [--outage-every PERIOD_S:LENGTH_S] [--truth T] -o DIR [--force] [--report]
+//               [--outage-every PERIOD_S:LENGTH_S] [--truth T] [--smooth] -o DIR [--force] [--report]
 // T: our simulator's truth file, or a gnss-ins-sim output folder.
 #include <algorithm>
 #include <chrono>
@@ -38,7 +38,7 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
     std::vector<std::string> outages;
     std::string every;
     std::string truth;
-    bool force = false, report = false;
+    bool force = false, report = false, smooth = false;
   };
   auto a = std::make_shared<Args>();
   sub->add_option("DRIVE", a->drive, "binary drive (.sdrv)")->required();
@@ -48,6 +48,8 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
   sub->add_option("-o,--output", a->out, "output folder")->required();
   sub->add_option("--truth", a->truth, "truth: a simulator truth file (sinsid simulate --truth) or a gnss-ins-sim output folder "
                   "(truth/ref_pos, ref_vel, ref_att_quat); adds INS-minus-truth scores (does not affect the solution)");
+  sub->add_flag("--smooth", a->smooth, "also write DIR/nav_smoothed.csv: the Rauch-Tung-Striebel smoothed solution "
+                "(config output.smoothed)");
   sub->add_flag("--force", a->force, "replace existing output files");
   sub->add_flag("--report", a->report, "also write DIR/report.html (as `sinsid report DIR --drive DRIVE [--truth T]`)");
   sub->callback([&reg, a] {
@@ -77,6 +79,7 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
       if (!a->every.empty() && !ParsePair(a->every, &cfg.outage_every_period_s, &cfg.outage_every_length_s)) {
         return Fail(Error{ErrorCode::kBadUsage, "--outage-every", 0, a->every, "expected PERIOD_S:LENGTH_S"});
       }
+      if (a->smooth) cfg.output_smoothed = true;
       std::string why;
       if (!cfg.IsValid(&why)) return Fail(Error{ErrorCode::kBadUsage, "config", 0, "", why});
       auto d = io::ReadDriveFile(a->drive);
@@ -96,6 +99,9 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
       if (!r->outages.empty()) std::cerr << ", outage dS rms " << r->outage_ds_rms_m << " m, max " << r->outage_ds_max_m << " m";
       if (r->truth_outage_ds_rms_m >= 0) {
         std::cerr << " (vs truth: rms " << r->truth_outage_ds_rms_m << " m, max " << r->truth_outage_ds_max_m << " m)";
+      }
+      if (r->truth_smoothed_outage_max_m >= 0) {
+        std::cerr << ", smoothed vs truth: max in outages " << r->truth_smoothed_outage_max_m << " m";
       }
       std::cerr << ", " << wall << " s -> " << a->out << "\n";
       if (a->report) {

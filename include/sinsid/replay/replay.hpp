@@ -48,6 +48,11 @@ struct ReplayConfig {
   double outage_every_period_s = 0.0, outage_every_length_s = 0.0;
   /// nav.csv rows per second (every navigation epoch when <= 0).
   double nav_output_rate_hz = 10.0;
+  /// Also run the Rauch-Tung-Striebel smoother over the navigation filter and
+  /// write its solution (nav_smoothed.csv, JSON output.smoothed). Memory: the
+  /// filter's Phi, P_k|k-1, P_k|k per covariance step (15 states at 10 Hz:
+  /// ~195 MB per hour; 33 states ~940 MB).
+  bool output_smoothed = false;
   /// false: skip the nav rows and sensor-estimate rows (identification only
   /// needs innovations and outage samples; saves memory traffic per call).
   bool record_series = true;
@@ -137,6 +142,11 @@ struct ReplayResult {
   double outage_ds_rms_m = 0.0, outage_ds_max_m = 0.0;   ///< end-of-outage dS RMS, max dS (vs GNSS)
   double truth_outage_ds_rms_m = -1, truth_outage_ds_max_m = -1;  ///< the same against truth
   double truth_horizontal_rms_m = -1;  ///< INS minus truth over all navigation epochs
+  /// RTS-smoothed solution (ReplayConfig::output_smoothed), rows at the nav.csv
+  /// rate, and its scores against truth: horizontal RMS at those rows, and the
+  /// largest horizontal error inside the outage windows (every covariance step).
+  std::vector<NavRow> nav_smoothed;
+  double truth_smoothed_horizontal_rms_m = -1, truth_smoothed_outage_max_m = -1;
   int64_t nav_epochs = 0;
 };
 
