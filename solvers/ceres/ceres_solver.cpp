@@ -6,6 +6,7 @@
 // evaluates every block at the same point, the first block to ask runs the
 // replay (and, when Jacobians are requested, the 2n central-difference
 // replays in parallel, Problem::Jacobian), the others read the cache.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <memory>
@@ -136,7 +137,8 @@ Expected<SolveResult> SolveWithCeres(const Problem& problem, const Eigen::Vector
   res.algorithm = opt.strategy;
   res.options = {{"strategy", opt.strategy},          {"loss", opt.loss},
                  {"loss_scale", opt.loss_scale},      {"max_iterations", opt.max_iterations},
-                 {"function_tolerance", opt.function_tolerance}, {"parameter_tolerance", opt.parameter_tolerance},
+                 {"function_tolerance", opt.function_tolerance}, {"function_tolerance_abs", opt.function_tolerance_abs},
+                 {"parameter_tolerance", opt.parameter_tolerance},
                  {"gradient_tolerance", opt.gradient_tolerance}, {"jacobian", "central_differences_parallel"},
                  {"jacobian_step", opt.jacobian_step}, {"max_time_s", opt.max_time_s}};
 
@@ -167,7 +169,10 @@ Expected<SolveResult> SolveWithCeres(const Problem& problem, const Eigen::Vector
   so.trust_region_strategy_type = opt.strategy == "dogleg" ? ceres::DOGLEG : ceres::LEVENBERG_MARQUARDT;
   so.linear_solver_type = ceres::DENSE_QR;
   so.max_num_iterations = opt.max_iterations;
-  so.function_tolerance = opt.function_tolerance;
+  // |d cost| / cost < tol (Ceres' test), tightened to an absolute change of
+  // function_tolerance_abs in the objective (cost = objective / 2).
+  so.function_tolerance =
+      std::min(opt.function_tolerance, opt.function_tolerance_abs / std::max(1.0, std::abs(res.initial_objective)));
   so.parameter_tolerance = opt.parameter_tolerance;
   so.gradient_tolerance = opt.gradient_tolerance;
   so.max_solver_time_in_seconds = opt.max_time_s;

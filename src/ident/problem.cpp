@@ -336,9 +336,23 @@ Posterior MakePosterior(const Problem& p, const Eigen::VectorXd& u, const Eigen:
   post.rank = 0;
   post.in_null_space.assign(n, false);
   double emin_kept = emax;
+  // A direction whose 1-sigma extent exceeds the bound box of a coordinate it
+  // moves is not determined by the data either, however large its eigenvalue
+  // is relative to rel_tol (e.g. a common rotation of both triads with a
+  // sigma of 1e5 arcsec): it joins the null space, so that it cannot inflate
+  // the sigma of the determined parameters it correlates with.
+  const Eigen::VectorXd box = p.UpperBounds() - p.LowerBounds();
+  auto beyond_box = [&](int k) {
+    if (!(ev[k] > 0)) return true;
+    const Eigen::VectorXd v = es.eigenvectors().col(k);
+    for (int i = 0; i < n; ++i) {
+      if (v[i] * v[i] > 0.1 && std::abs(dscale[i] * v[i]) / std::sqrt(ev[k]) > box[i]) return true;
+    }
+    return false;
+  };
   for (int k = 0; k < n; ++k) {
     const bool zero_diag = emax <= 0;
-    if (!zero_diag && ev[k] > rel_tol * emax) {
+    if (!zero_diag && ev[k] > rel_tol * emax && !beyond_box(k)) {
       inv[k] = 1.0 / ev[k];
       ++post.rank;
       emin_kept = std::min(emin_kept, ev[k]);

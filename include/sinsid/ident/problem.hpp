@@ -187,8 +187,9 @@ Eigen::MatrixXd LikelihoodFisherInformation(const Problem& p, const Evaluation& 
 /// Gauss-Newton information J'J of the residuals (priors included in J).
 Eigen::MatrixXd GaussNewtonInformation(const Eigen::MatrixXd& J);
 /// Invert an information matrix with rank detection (eigenvalues below
-/// rel_tol * max are treated as zero; coordinates with most of their weight in
-/// that null space are flagged).
+/// rel_tol * max are treated as zero, and so are directions whose 1-sigma
+/// extent exceeds the bound box of a coordinate they move; coordinates with
+/// most of their weight in that null space are flagged).
 Posterior MakePosterior(const Problem& p, const Eigen::VectorXd& u, const Eigen::MatrixXd& information,
                         double rel_tol = 1e-10);
 

@@ -51,6 +51,10 @@ struct CeresOptions {
   double loss_scale = 3.0;                       ///< in whitened units (sigma)
   int max_iterations = 15;
   double function_tolerance = 1e-5;
+  /// ...and at most this absolute change of the objective (Ceres' criterion is
+  /// relative: on a likelihood of ~1e6, with its ln det S offset, 1e-5 would
+  /// stop at changes of ~10 in -2 ln L, where 1 is already significant).
+  double function_tolerance_abs = 0.05;
   double parameter_tolerance = 1e-6;
   double gradient_tolerance = 1e-8;
   double jacobian_step = 1e-3;  ///< central-difference step in solver units (relative above 1)
