@@ -55,6 +55,46 @@
     return out;
   }
 
+  // Columns of more than kWorkerMin values decode in a Web Worker built from
+  // the three functions above (one implementation for both paths), so that
+  // scrolling to a raw-rate figure does not freeze the page; the result comes
+  // back as a transferred buffer. Without Worker support (or if the worker
+  // fails to start) decoding falls back to the main thread.
+  const kWorkerMin = 4096;
+  let worker = null, workerSeq = 0;
+  const workerWaiting = new Map();
+  status.decoder = 'main';
+  try {
+    const src = [b64ToBytes, inflate, decodeColumn].map(String).join('\n') +
+      '\nonmessage = async (e) => { const m = e.data; try { const v = await decodeColumn(m.c, m.wide);' +
+      ' postMessage({ id: m.id, v }, [v.buffer]); } catch (err) { postMessage({ id: m.id, error: String(err) }); } };';
+    const url = URL.createObjectURL(new Blob([src], { type: 'text/javascript' }));
+    worker = new Worker(url);
+    worker.onmessage = (e) => {
+      const w = workerWaiting.get(e.data.id);
+      workerWaiting.delete(e.data.id);
+      if (e.data.error) w.reject(new Error(e.data.error)); else w.resolve(e.data.v);
+    };
+    worker.onerror = (e) => {  // the worker could not start or died: decode the rest here
+      e.preventDefault();
+      worker = null;
+      status.decoder = 'main';
+      for (const [, w] of workerWaiting) decodeColumn(w.c, w.wide).then(w.resolve, w.reject);
+      workerWaiting.clear();
+    };
+    status.decoder = 'worker';
+  } catch (e) {
+    worker = null;
+  }
+  function decodeColumnAsync(c, wide) {
+    if (!worker || c.n < kWorkerMin) return decodeColumn(c, wide);
+    return new Promise((resolve, reject) => {
+      const id = ++workerSeq;
+      workerWaiting.set(id, { resolve, reject, c, wide });
+      worker.postMessage({ id, c, wide });
+    });
+  }
+
   // ---- Display decimation with min/max envelopes ------------------------------
   function lowerBound(a, x) {
     let lo = 0, hi = a.length;
@@ -334,7 +374,7 @@
       const c = data.columns[name];
       if (!c) throw new Error('column missing from the data: ' + name);
       // x columns (and small ones) in double precision: time stamps need it.
-      decoding[name] = decodeColumn(c, wide.has(name) || c.n < 200000).then((v) => { cols[name] = v; return v; });
+      decoding[name] = decodeColumnAsync(c, wide.has(name) || c.n < 200000).then((v) => { cols[name] = v; return v; });
     }
     return decoding[name];
   }

@@ -207,9 +207,10 @@ Status WriteHtml(json data, const std::string& web_dir, const std::string& out_h
   std::string html;
   html.reserve(data_text.size() + ujs->size() + 65536);
   html += "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n";
-  // No request may leave the file: everything is inline, nothing else is allowed.
+  // No request may leave the file: everything is inline, nothing else is
+  // allowed; the column decoder's worker is built from a blob: of the inline script.
   html += "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; script-src 'unsafe-inline'; "
-          "style-src 'unsafe-inline'; img-src data:\">\n";
+          "worker-src blob:; style-src 'unsafe-inline'; img-src data:\">\n";
   html += "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n";
   html += "<title>" + Escape(title) + "</title>\n";
   html += "<style>\n" + *ucss + "\n" + *rcss + "\n</style>\n</head>\n<body>\n";

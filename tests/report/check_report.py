@@ -139,7 +139,8 @@ def check_one(ws, a, report, min_figures, screenshot):
             problems.append("log error: " + p["entry"].get("text", ""))
         elif m == "Network.requestWillBeSent":
             u = p.get("request", {}).get("url", "")
-            if u != url and not u.startswith("data:"):
+            # data: and blob: (the decoder worker, built in memory) never leave the file.
+            if u != url and not u.startswith("data:") and not u.startswith("blob:"):
                 problems.append("request leaving the file: " + u)
     if status is None or not status.get("done"):
         problems.append(f"report did not finish rendering within {a.timeout_s} s: {status}")
@@ -147,6 +148,8 @@ def check_one(ws, a, report, min_figures, screenshot):
         problems += status.get("errors", [])
         if status["figures"] != status["expected"]:
             problems.append(f"rendered {status['figures']} of {status['expected']} figures")
+        if status.get("decoder") != "worker":
+            problems.append(f"columns decoded on the main thread (decoder {status.get('decoder')}), not in the worker")
         if min_figures and status["figures"] < min_figures:
             problems.append(f"only {status['figures']} figures, expected at least {min_figures}")
         for s in status["series"]:
