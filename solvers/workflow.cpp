@@ -218,6 +218,16 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
     post.correlation = Eigen::MatrixXd::Identity(n, n);
     post.in_null_space.assign(n, false);
   }
+  // Estimates: the components along undetermined directions stay at the
+  // factory value (minimum-norm update, docs/identification.md section 4);
+  // otherwise a parameter that only partly lies in such a direction would
+  // carry the solver's arbitrary excursion along it with a finite sigma.
+  Eigen::VectorXd u_est = u;
+  if (!res.interrupted) {
+    auto factory = Problem::Create(drives, params, likelihood);
+    if (!factory) return factory.error();
+    u_est = ident::RemoveUndetermined(*full, post, u, factory->StartPoint());
+  }
   evals += full->evaluations();
   replay_s += full->replay_seconds();
   res.correlation = post.correlation;
@@ -235,7 +245,7 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
     pr.unit = q.def.unit;
     pr.drive = co.drive;
     pr.factory = q.factory;
-    pr.estimate = full->Value(u, i);
+    pr.estimate = full->Value(u_est, i);
     pr.sigma = post.sigma[i];
     if (q.prior) {
       pr.prior_source = q.prior->source;

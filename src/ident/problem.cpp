@@ -357,6 +357,8 @@ Posterior MakePosterior(const Problem& p, const Eigen::VectorXd& u, const Eigen:
       ++post.rank;
       emin_kept = std::min(emin_kept, ev[k]);
     } else {
+      post.null_directions_u.conservativeResize(n, post.null_directions_u.cols() + 1);
+      post.null_directions_u.col(post.null_directions_u.cols() - 1) = dscale.asDiagonal() * es.eigenvectors().col(k);
       // Coordinates carrying most of a null-space vector are undetermined.
       const Eigen::VectorXd v = es.eigenvectors().col(k);
       for (int i = 0; i < n; ++i) {
@@ -367,6 +369,7 @@ Posterior MakePosterior(const Problem& p, const Eigen::VectorXd& u, const Eigen:
   for (int i = 0; i < n; ++i) {
     if (post.information(i, i) <= 0) post.in_null_space[i] = true;
   }
+  post.null_scale = dscale;
   post.condition_number = post.rank > 0 ? emax / emin_kept : std::numeric_limits<double>::infinity();
   const Eigen::MatrixXd Ainv = es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose();
   post.covariance_u = dscale.asDiagonal() * Ainv * dscale.asDiagonal();
@@ -384,6 +387,19 @@ Posterior MakePosterior(const Problem& p, const Eigen::VectorXd& u, const Eigen:
     }
   }
   return post;
+}
+
+Eigen::VectorXd RemoveUndetermined(const Problem& p, const Posterior& post, const Eigen::VectorXd& u,
+                                   const Eigen::VectorXd& u_ref) {
+  if (post.null_directions_u.cols() == 0) return u;
+  const Eigen::VectorXd inv_scale = post.null_scale.cwiseInverse();
+  Eigen::VectorXd y = inv_scale.cwiseProduct(u - u_ref);  // scaled coordinates
+  for (Eigen::Index k = 0; k < post.null_directions_u.cols(); ++k) {
+    const Eigen::VectorXd v = inv_scale.cwiseProduct(post.null_directions_u.col(k));  // unit eigenvector
+    y -= v * v.dot(y);
+  }
+  Eigen::VectorXd out = u_ref + post.null_scale.cwiseProduct(y);
+  return out.cwiseMax(p.LowerBounds()).cwiseMin(p.UpperBounds());
 }
 
 }  // namespace sinsid::ident

@@ -95,6 +95,32 @@ TEST(IdentProblem, CentralDifferencesAgreeWithForwardDifferences) {
   EXPECT_LT((fwd - J.col(0)).norm(), 0.05 * J.col(0).norm());
 }
 
+// Rank deficiency: only the sum of two coordinates is observed (information
+// [[1, 1], [1, 1]] / s^2). The posterior flags both as not observable, and
+// the minimum-norm update keeps the difference at the reference: from
+// u_ref + (a, b) it returns u_ref + ((a + b) / 2, (a + b) / 2).
+TEST(IdentProblem, UndeterminedDirectionStaysAtTheReference) {
+  replay::ReplayConfig c = test::ConfigFor();
+  Problem p = Make({"gyro.x.scale_factor_ppm", "gyro.y.scale_factor_ppm"}, ObjectiveKind::kResidualLeastSquares, c);
+  const Eigen::VectorXd u_ref = p.StartPoint();
+  Eigen::MatrixXd info(2, 2);
+  info << 4.0, 4.0, 4.0, 4.0;
+  const Eigen::VectorXd u = u_ref + Eigen::Vector2d(0.3, -0.1);
+  const Posterior post = MakePosterior(p, u, info);
+  EXPECT_EQ(post.rank, 1);
+  EXPECT_TRUE(post.in_null_space[0]);
+  EXPECT_TRUE(post.in_null_space[1]);
+  ASSERT_EQ(post.null_directions_u.cols(), 1);
+  const Eigen::VectorXd m = RemoveUndetermined(p, post, u, u_ref);
+  EXPECT_NEAR(m[0] - u_ref[0], 0.1, 1e-12);
+  EXPECT_NEAR(m[1] - u_ref[1], 0.1, 1e-12);
+  // Full rank: nothing is removed.
+  info(0, 1) = info(1, 0) = 1.0;
+  const Posterior full = MakePosterior(p, u, info);
+  EXPECT_EQ(full.rank, 2);
+  EXPECT_EQ(RemoveUndetermined(p, full, u, u_ref), u);
+}
+
 TEST(IdentProblem, FisherInformationMatchesGaussNewtonForADeterministicParameter) {
   // For a parameter that moves the innovations but hardly S, the likelihood
   // Fisher information reduces to J'J of the whitened innovations.

@@ -176,7 +176,19 @@ struct Posterior {
   int rank = 0;
   double condition_number = 0;
   std::vector<bool> in_null_space;  ///< coordinate not determined (rank deficiency)
+  /// The undetermined directions in solver coordinates (columns; orthonormal
+  /// after Jacobi scaling, i.e. null_scale.asDiagonal().inverse() * column is
+  /// a unit eigenvector). Empty when rank is full.
+  Eigen::MatrixXd null_directions_u;
+  Eigen::VectorXd null_scale;  ///< the Jacobi scale 1/sqrt(I_ii) per coordinate
 };
+
+/// Minimum-norm update (Jacobi-scaled coordinates): u with the component of
+/// (u - u_ref) along post's undetermined directions removed, clamped to the
+/// bounds. The data say nothing about those components, so they stay at the
+/// reference (factory) value instead of wherever the solver left them.
+Eigen::VectorXd RemoveUndetermined(const Problem& p, const Posterior& post, const Eigen::VectorXd& u,
+                                   const Eigen::VectorXd& u_ref);
 
 /// Expected Fisher information of the innovation likelihood (the Cramer-Rao
 /// bound is its inverse), from central differences of nu_k and S_k:
