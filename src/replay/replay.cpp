@@ -80,6 +80,15 @@ class ReferenceCursor {
   size_t i_ = 0;
 };
 
+/// Squared horizontal distance (m^2) of a navigation state from a reference
+/// position, local east/north at the reference.
+double HorizontalError2_m2(const earth::Ellipsoid& ell, const ins::NavState& st, const io::GeodeticPosition& tp) {
+  const earth::Radii r = earth::RadiiOfCurvature(ell, tp.lat_rad);
+  const double de = (st.lon_rad - tp.lon_rad) * (r.R_prime_vertical_m + tp.h_m) * std::cos(tp.lat_rad);
+  const double dn = (st.lat_rad - tp.lat_rad) * (r.R_meridian_m + tp.h_m);
+  return de * de + dn * dn;
+}
+
 template <int N>
 Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory* ref, ReplayResult* out) {
   using Kf = filter::EskfT<N>;
@@ -360,10 +369,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
       next_out_ns += out_step_ns;
       io::GeodeticPosition tp;
       if (cursor.At(t, &tp)) {
-        const earth::Radii r = earth::RadiiOfCurvature(ell, tp.lat_rad);
-        const double de = (st.lon_rad - tp.lon_rad) * (r.R_prime_vertical_m + tp.h_m) * std::cos(tp.lat_rad);
-        const double dn = (st.lat_rad - tp.lat_rad) * (r.R_meridian_m + tp.h_m);
-        truth_h2 += de * de + dn * dn;
+        truth_h2 += HorizontalError2_m2(ell, st, tp);
         ++truth_n;
       }
     }
@@ -385,10 +391,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
       const bool has_tp = cur.At(sm.t_ns[k], &tp);
       double dh2 = 0.0;
       if (has_tp) {
-        const earth::Radii r = earth::RadiiOfCurvature(ell, tp.lat_rad);
-        const double de = (st.lon_rad - tp.lon_rad) * (r.R_prime_vertical_m + tp.h_m) * std::cos(tp.lat_rad);
-        const double dn = (st.lat_rad - tp.lat_rad) * (r.R_meridian_m + tp.h_m);
-        dh2 = de * de + dn * dn;
+        dh2 = HorizontalError2_m2(ell, st, tp);
         size_t w = 0;
         if (InWindow(windows, sm.t_ns[k], &w)) {
           out->truth_smoothed_outage_max_m = std::max(out->truth_smoothed_outage_max_m, std::sqrt(dh2));

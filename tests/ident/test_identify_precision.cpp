@@ -68,6 +68,16 @@ void Print(const solvers::IdentifyResult& r, const std::vector<double>& tv) {
   }
 }
 
+// Tolerances from the posterior: every updated estimate within 3 sigma of its truth.
+void ExpectUpdatedWithinThreeSigma(const solvers::IdentifyResult& r, const std::vector<double>& truth) {
+  for (size_t i = 0; i < truth.size(); ++i) {
+    const auto& q = r.parameters[i];
+    if (q.updated) {
+      EXPECT_LT(std::abs(q.estimate - truth[i]), 3.0 * q.sigma) << q.name;
+    }
+  }
+}
+
 // Each solver alone on its natural objective, deterministic first: Ceres (LM)
 // on the three calibration parameters with the residual least squares under
 // the factory GM model, then NLopt (BOBYQA) on the four GM parameters with
@@ -101,19 +111,8 @@ TEST(IdentifyPrecision, TwoDrivesCeresThenNloptWithinThreePosteriorSigma) {
   const std::vector<double> gm_truth = test::GmValues(truth);
   Print(*rs, gm_truth);
 
-  // Tolerances from the posterior: every updated estimate within 3 sigma.
-  for (size_t i = 0; i < det.size(); ++i) {
-    const auto& q = rd->parameters[i];
-    if (q.updated) {
-      EXPECT_LT(std::abs(q.estimate - det_truth[i]), 3.0 * q.sigma) << q.name;
-    }
-  }
-  for (size_t i = 0; i < gm_truth.size(); ++i) {
-    const auto& q = rs->parameters[i];
-    if (q.updated) {
-      EXPECT_LT(std::abs(q.estimate - gm_truth[i]), 3.0 * q.sigma) << q.name;
-    }
-  }
+  ExpectUpdatedWithinThreeSigma(*rd, det_truth);
+  ExpectUpdatedWithinThreeSigma(*rs, gm_truth);
   // Excited by these drives: the gyro z scale factor (900 deg of turning per
   // block) and the gyro x sensitivity to yaw rate; the two GM sigmas.
   EXPECT_TRUE(rd->parameters[0].updated) << "gyro z scale factor";
@@ -143,12 +142,7 @@ TEST(IdentifyPrecision, TwoDrivesDefaultWorkflowWithinThreePosteriorSigma) {
   auto r = solvers::Identify({{"d1", &d1.drive, c, nullptr}, {"d2", &d2.drive, c, nullptr}}, {}, *pp, o);
   ASSERT_TRUE(r.ok()) << r.error().ToString();
   Print(*r, tv);
-  for (size_t i = 0; i < tv.size(); ++i) {
-    const auto& q = r->parameters[i];
-    if (q.updated) {
-      EXPECT_LT(std::abs(q.estimate - tv[i]), 3.0 * q.sigma) << q.name;
-    }
-  }
+  ExpectUpdatedWithinThreeSigma(*r, tv);
   EXPECT_TRUE(r->parameters[1].updated) << "gyro drift sigma";
   EXPECT_TRUE(r->parameters[3].updated) << "accel bias sigma";
   EXPECT_TRUE(r->parameters[4].updated) << "gyro z scale factor";
