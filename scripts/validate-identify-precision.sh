@@ -1,14 +1,18 @@
 #!/usr/bin/env bash
 # Precision of `sinsid identify` where the data suffice (issue #4, section 5):
-# a multi-drive simulated set of 10 h of navigation (14 seeded drives of 46 min,
-# IMU 50 Hz, GNSS 1 Hz, 150 s alignment each) with trajectories that excite the
-# parameters (full circles both ways, accelerations, stops, climbs, banked
-# turns, rolls), the same unit on every drive (shared parameters):
+# a multi-drive simulated set of 10.3 h of navigation, the same unit on every
+# drive (shared parameters), 14 seeded runs of 46-47 min (IMU 50 Hz, GNSS 1 Hz,
+# 150 s static alignment each), alternating two kinds:
+#   car     full circles both ways at 15-18 m/s, accelerations, a stop, +-4 deg
+#           climbs, 3-5 deg banks: excites the gyro z scale factor and the GM models;
+#   flight  takeoff roll to 60 m/s, then coordinated 33 deg banked turns both
+#           ways (1.19 g on the z axis), +-8 deg climbs, 60 <-> 75 m/s, a 10 deg
+#           sideslip: adds specific-force excitation (docs/identification.md 7.2).
 #   gyro  GM 0.2 deg/h, tau 720 s; scale factors 80/-60/100 ppm; misalignments 10-30 arcsec
 #   accel GM 100 ug,   tau 960 s; scale factors 150/120/-90 ppm; misalignments 12-22 arcsec
-# Why 10 h: the Cramer-Rao bound of the gyro tau is 38 % on 2 h of such driving
+# Why 10 h: the Cramer-Rao bound of the gyro tau is 38 % on 2 h of car driving
 # (docs/identification.md section 7.1), so about 24 % on 5 h, as wide as the 25 %
-# tolerance; on 10 h it is about 17 %. DRIVES=7 gives the 5-h set.
+# tolerance; on 10 h it is about 17 %. DRIVES=7 gives a 5-h set (4 car, 3 flight).
 # The factory config knows no scale factor or misalignment and has the paper's
 # mis-tuned GM model (tau_gyro 3000 s, tau_accel 120 s) with sigmas 1.5x off.
 # Three identifications of the same 22 parameters on the same drives:
@@ -17,11 +21,13 @@
 #          misalignments with the residual least squares, alternated;
 #   ceres  Ceres (LM) alone on all 22, innovation likelihood;
 #   nlopt  NLopt (LN_BOBYQA) alone on all 22, innovation likelihood.
-# Criteria: tau within 25 %, sigma within 15 % of truth; scale factors within
-# 30 ppm, misalignments within 10 arcsec where excited; unexcited ones held.
+# Criteria (scripts/identify_precision_table.py): tau within 25 %, sigma within
+# 15 % of truth; scale factors within 30 ppm, misalignments within 10 arcsec where
+# excited (posterior sigma <= half the tolerance), within 3 sigma where updated
+# but weakly excited; unexcited ones held.
 #   [DRIVES=N] scripts/validate-identify-precision.sh [SINSID_BINARY] [OUT_DIR]
 # Defaults: build/release/tools/sinsid, results/validation/identify-precision
-# (replaced on every run). About 30 min on 2 cores.
+# (replaced on every run). About 50 min on 2 cores.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 sinsid="${1:-$root/build/release/tools/sinsid}"
@@ -58,8 +64,26 @@ gyro_cal = {"scale_factor_ppm": [80, -60, 100],
 accel_cal = {"scale_factor_ppm": [150, 120, -90],
              "misalignment_arcsec": {"x_y_arcsec": -20, "x_z_arcsec": 15, "y_x_arcsec": 18,
                                      "y_z_arcsec": -12, "z_x_arcsec": 22, "z_y_arcsec": -16}}
+# One 265 s flight block at 60-75 m/s: coordinated turns (bank = atan(v omega / g)
+# = 33 deg) of 360, -180, 270 and -90 deg, +-8 deg climbs, a 10 deg sideslip.
+flight_block = [
+    {"type": "cruise", "duration_s": 15},
+    {"type": "turn", "duration_s": 60, "angle_deg": 360, "roll_deg": 33, "transition_s": 5},
+    {"type": "cruise", "duration_s": 10},
+    {"type": "climb", "duration_s": 25, "pitch_deg": 8, "transition_s": 5},
+    {"type": "turn", "duration_s": 30, "angle_deg": -180, "roll_deg": -33, "transition_s": 5},
+    {"type": "climb", "duration_s": 25, "pitch_deg": -8, "transition_s": 5},
+    {"type": "accelerate", "duration_s": 10, "target_speed_mps": 75},
+    {"type": "turn", "duration_s": 55, "angle_deg": 270, "roll_deg": 33, "transition_s": 5},
+    {"type": "brake", "duration_s": 10, "target_speed_mps": 60},
+    {"type": "roll", "duration_s": 10, "roll_deg": 10, "transition_s": 3},
+    {"type": "turn", "duration_s": 15, "angle_deg": -90, "roll_deg": -33, "transition_s": 4},
+]
 for d in range(drives):
-    s = {"name": f"precision-{d + 1}", "seed": 4100 + d,
+    flight = d % 2 == 1
+    motion = ([{"type": "accelerate", "duration_s": 30, "target_speed_mps": 60},
+               {"repeat": 10, "segments": flight_block}] if flight else [{"repeat": repeats, "segments": block}])
+    s = {"name": f"precision-{d + 1}-{'flight' if flight else 'car'}", "seed": 4100 + d,
          "start": {"lat_deg": 55.75, "lon_deg": 37.62, "h_m": 150.0, "heading_deg": (20.0 + 51.0 * d) % 360.0},
          "imu": {"rate_hz": rate, "output": "increments",
                  "gyro": {"calibration": gyro_cal, "gauss_markov": {"sigma_deg_per_h": 0.2, "tau_s": 720},
@@ -69,8 +93,7 @@ for d in range(drives):
          "gnss": {"rate_hz": 1, "position_sigma_enu_m": [1.0, 1.0, 2.0], "velocity_sigma_enu_mps": [0.05, 0.05, 0.1]},
          "timing": {"coarse_align_start_s": 0, "fine_align_start_s": 30, "navigation_start_s": 150},
          "truth": {"rate_hz": 10},
-         "motion": {"transition_s": 1.0, "segments": [{"type": "static", "duration_s": 150},
-                                                      {"repeat": repeats, "segments": block}]}}
+         "motion": {"transition_s": 1.0, "segments": [{"type": "static", "duration_s": 150}] + motion}}
     json.dump(s, open(os.path.join(out, f"drive{d + 1}.json"), "w"), indent=1)
 truth = {"gyro.all.drift_tau_s": 720, "gyro.all.drift_sigma_deg_per_h": 0.2,
          "accel.all.bias_tau_s": 960, "accel.all.bias_sigma_ug": 100}
@@ -108,43 +131,4 @@ run auto  --params "$all" --solver auto --max-iterations 6
 run ceres --params "$all" --solver ceres --objective likelihood --max-iterations 6
 run nlopt --params "$all" --solver nlopt:LN_BOBYQA --objective likelihood --max-evals 500
 
-python3 - "$out" <<'PY'
-import json, os, sys
-out = sys.argv[1]
-truth = json.load(open(os.path.join(out, "truth-parameters.json")))
-wall = dict(l.split() for l in open(os.path.join(out, "wall_s.txt")))
-def tol(name, t):
-    if name.endswith("_tau_s"): return 0.25 * t, "25 %"
-    if "sigma" in name: return 0.15 * t, "15 %"
-    if "scale_factor" in name: return 30.0, "30 ppm"
-    return 10.0, "10 arcsec"
-fails = 0
-for run in ("auto", "ceres", "nlopt"):
-    qa = json.load(open(os.path.join(out, run, "qa.json")))
-    st = ", ".join(f"{s['stage']} {s['solver']}:{s['algorithm']} {s['iterations']} it {s['evaluations']} ev ({s['termination']})"
-                   for s in qa["solver"]["stages"])
-    print(f"\n### {run}: {wall[run]} s, {qa['solver']['evaluations']} replays, rank {qa['posterior']['rank']} of "
-          f"{qa['posterior']['parameters']}; {st}")
-    print("| parameter | truth | factory | estimate +- sigma | error | error/sigma | tolerance | updated | verdict |")
-    print("|---|---|---|---|---|---|---|---|---|")
-    for p in qa["parameters"]:
-        t = truth[p["name"]]
-        e = p["estimate"] - t
-        s = p["sigma"]
-        tl, tls = tol(p["name"], t)
-        if p["updated"]:
-            ok = abs(e) <= tl
-            verdict = "within" if ok else "**outside**"
-            fails += 0 if ok else 1
-        else:
-            verdict = "held (" + ("rank deficient" if s is None else f"sigma {s:.3g} > hold") + ")"
-        ss = "inf" if s is None else f"{s:.3g}"
-        z = "" if s is None else f"{e / s:+.2f}"
-        print(f"| {p['name']} | {t:g} | {p['factory']:g} | {p['estimate']:.4g} +- {ss} | {e:+.3g} | {z} | {tls} | "
-              f"{'yes' if p['updated'] else 'no'} | {verdict} |")
-    for b, a in zip(qa["metrics"]["before"], qa["metrics"]["after"]):
-        print(f"  {os.path.basename(b['drive'])}: truth outage dS RMS {b['truth_outage_ds_rms_m']:.2f} -> "
-              f"{a['truth_outage_ds_rms_m']:.2f} m, normalized innovation RMS {b['normalized_innovation_rms']:.3f} -> "
-              f"{a['normalized_innovation_rms']:.3f}")
-print(f"\nupdated parameters outside their tolerance: {fails}")
-PY
+python3 "$root/scripts/identify_precision_table.py" "$out"

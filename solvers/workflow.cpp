@@ -233,6 +233,17 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
   res.correlation = post.correlation;
   res.rank = post.rank;
   res.condition_number = post.condition_number;
+  res.undetermined_directions.resize(full->num_parameters(), 0);
+  res.undetermined_scale.resize(full->num_parameters());
+  if (!res.interrupted) {
+    res.undetermined_directions = post.null_scale.cwiseInverse().asDiagonal() * post.null_directions_u;
+    for (int i = 0; i < full->num_parameters(); ++i) {
+      const Parameter& q = full->parameters()[full->coordinates()[i].parameter];
+      res.undetermined_scale[i] = post.null_scale[i] * ident::ValuePerSolverUnit(q, u_est[i]);
+    }
+  } else {
+    res.undetermined_scale.setZero();
+  }
 
   // Field configs: updated parameters at their estimate, held ones at factory.
   res.configs.clear();
@@ -349,6 +360,20 @@ nlohmann::json QaJson(const IdentifyResult& r, const IdentifyOptions& o, const O
                     {"rank", r.rank},
                     {"parameters", static_cast<int>(r.parameters.size())},
                     {"condition_number", Finite(r.condition_number)}};
+  {
+    nlohmann::json dirs = nlohmann::json::array(), scale = nlohmann::json::array();
+    for (Eigen::Index k = 0; k < r.undetermined_directions.cols(); ++k) {
+      nlohmann::json col = nlohmann::json::array();
+      for (Eigen::Index i = 0; i < r.undetermined_directions.rows(); ++i) col.push_back(r.undetermined_directions(i, k));
+      dirs.push_back(col);
+    }
+    for (Eigen::Index i = 0; i < r.undetermined_scale.size(); ++i) scale.push_back(Finite(r.undetermined_scale[i]));
+    j["posterior"]["undetermined"] = {
+        {"note", "direction k moves parameter i by scale[i] * directions[k][i] (edge unit); directions are "
+                 "orthonormal; the estimates have no component along them (minimum-norm update)"},
+        {"scale", scale},
+        {"directions", dirs}};
+  }
   nlohmann::json before = nlohmann::json::array(), after = nlohmann::json::array();
   for (const auto& m : r.before) before.push_back(MetricsJson(m));
   for (const auto& m : r.after) after.push_back(MetricsJson(m));

@@ -21,6 +21,8 @@ jsonschema.validate(cal, cal_s)
 jsonschema.validate(cal, json.load(open(sd + "/replay-config.schema.json")))  # a replay config
 assert [p["name"] for p in qa["parameters"]] == ["gnss.all.sigma_scale", "gyro.z.scale_factor_ppm"], qa["parameters"]
 assert len(qa["inputs"]) == 1 and qa["solver"]["stages"][0]["solver"] == "nlopt"
+und = qa["posterior"]["undetermined"]  # rank is full here: no direction, one scale per parameter
+assert len(und["scale"]) == 2 and all(s > 0 for s in und["scale"]) and len(und["directions"]) == 2 - qa["posterior"]["rank"], und
 # Every parameter name the tool knows is documented by the schema's pattern.
 pat = re.compile(qa_s["$defs"]["parameter"]["properties"]["name"]["pattern"])
 listed = [l.split()[0] for l in open(names) if l.strip()]

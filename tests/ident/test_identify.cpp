@@ -246,6 +246,18 @@ TEST(IdentWorkflow, AutoWorkflowUpdatesObservableAndHoldsUnobservableParameters)
   EXPECT_EQ(r.parameters[2].value, r.parameters[2].factory);
   EXPECT_NE(r.parameters[2].reason.find("not observable"), std::string::npos) << r.parameters[2].reason;
   EXPECT_EQ(r.rank, 2);
+  // The QA record's undetermined direction is the thermal coefficient, and
+  // the estimates have no component along it (minimum-norm update).
+  ASSERT_EQ(r.undetermined_directions.rows(), 3);
+  ASSERT_EQ(r.undetermined_directions.cols(), 1);
+  EXPECT_NEAR(r.undetermined_directions.col(0).norm(), 1.0, 1e-12);
+  EXPECT_GT(std::abs(r.undetermined_directions(2, 0)), 0.9);
+  double along = 0;
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_GT(r.undetermined_scale[i], 0) << i;
+    along += r.undetermined_directions(i, 0) * (r.parameters[i].estimate - r.parameters[i].factory) / r.undetermined_scale[i];
+  }
+  EXPECT_NEAR(along, 0.0, 1e-9);
   ASSERT_EQ(r.stages.size() % 2, 0u);
   EXPECT_EQ(r.stages[0].solve.solver, "nlopt");
   EXPECT_EQ(r.stages[1].solve.solver, "ceres");

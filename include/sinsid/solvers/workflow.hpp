@@ -86,6 +86,13 @@ struct IdentifyResult {
   Eigen::MatrixXd correlation;
   int rank = 0;
   double condition_number = 0;
+  /// Undetermined directions of the posterior (ident::Posterior): column k
+  /// moves parameter i by undetermined_scale[i] * undetermined_directions(i, k)
+  /// (edge unit); the columns are orthonormal, i.e. in the Jacobi-scaled
+  /// coordinates in which the minimum-norm update removes them. Lets QA
+  /// compare an estimate with the part of a known truth the data determine.
+  Eigen::MatrixXd undetermined_directions;
+  Eigen::VectorXd undetermined_scale;
   std::vector<StageResult> stages;
   std::vector<DriveMetrics> before, after;
   std::vector<DriveMetrics> holdout_before, holdout_after;
