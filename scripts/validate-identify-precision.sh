@@ -129,6 +129,6 @@ run() {  # name, identify options...
 all="gm,$det"
 run auto  --params "$all" --solver auto --max-iterations 6
 run ceres --params "$all" --solver ceres --objective likelihood --max-iterations 6
-run nlopt --params "$all" --solver nlopt:LN_BOBYQA --objective likelihood --max-evals 500
+run nlopt --params "$all" --solver nlopt:LN_BOBYQA --objective likelihood --max-evals 1000
 
 python3 "$root/scripts/identify_precision_table.py" "$out"

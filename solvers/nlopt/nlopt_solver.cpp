@@ -118,6 +118,9 @@ Expected<SolveResult> SolveWithNlopt(const ident::Problem& problem, const Eigen:
   if (o.starts < 1 || o.max_evaluations < 1) {
     return Error{ErrorCode::kBadUsage, "nlopt", 0, "starts", "starts and max_evaluations must be >= 1"};
   }
+  if (o.max_restarts < 0 || !(o.restart_min_improvement >= 0)) {
+    return Error{ErrorCode::kBadUsage, "nlopt", 0, "restarts", "max_restarts and restart_min_improvement must be >= 0"};
+  }
   const auto t0 = std::chrono::steady_clock::now();
   const int64_t evals0 = problem.evaluations();
   const int n = problem.num_parameters();
@@ -127,7 +130,8 @@ Expected<SolveResult> SolveWithNlopt(const ident::Problem& problem, const Eigen:
   res.options = {{"algorithm", o.algorithm},   {"local_algorithm", o.local_algorithm},
                  {"max_evaluations", o.max_evaluations}, {"max_time_s", o.max_time_s},
                  {"xtol_rel", o.xtol_rel},     {"ftol_abs", o.ftol_abs},
-                 {"initial_step", o.initial_step}, {"starts", o.starts}, {"seed", o.seed}};
+                 {"initial_step", o.initial_step}, {"starts", o.starts}, {"seed", o.seed},
+                 {"max_restarts", o.max_restarts}, {"restart_min_improvement", o.restart_min_improvement}};
   const Eigen::VectorXd lo = problem.LowerBounds(), hi = problem.UpperBounds();
   {
     const ident::Evaluation e0 = problem.Evaluate(u0);
@@ -149,49 +153,68 @@ Expected<SolveResult> SolveWithNlopt(const ident::Problem& problem, const Eigen:
     if (s > 0) {
       for (int i = 0; i < n; ++i) start[i] = lo[i] + (hi[i] - lo[i]) * Halton(s, kPrimes[i % 25]);
     }
-    // Stochastic algorithms (CRS, ISRES, MLSL) draw from NLopt's generator:
-    // seeding it before each start makes every run repeatable.
-    nlopt::srand(o.seed + static_cast<unsigned>(s));
-    nlopt::opt opt(algo->a, static_cast<unsigned>(n));
-    ctx.opt = &opt;
-    std::vector<double> vlo(lo.data(), lo.data() + n), vhi(hi.data(), hi.data() + n);
-    opt.set_lower_bounds(vlo);
-    opt.set_upper_bounds(vhi);
-    opt.set_min_objective(Objective, &ctx);
-    opt.set_maxeval(o.max_evaluations);
-    const double left = o.max_time_s - std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (left <= 0) break;
-    opt.set_maxtime(left);
-    opt.set_xtol_rel(o.xtol_rel);
-    opt.set_ftol_abs(o.ftol_abs);
-    if (!algo->global) {
-      std::vector<double> step(n);
-      for (int i = 0; i < n; ++i) step[i] = std::min(o.initial_step, 0.25 * (hi[i] - lo[i]));
-      opt.set_initial_step(step);
-    }
-    if (o.algorithm == "G_MLSL_LDS") {
-      nlopt::opt loc(local->a, static_cast<unsigned>(n));
-      loc.set_xtol_rel(o.xtol_rel);
-      loc.set_ftol_abs(o.ftol_abs);
-      loc.set_maxeval(std::max(10, o.max_evaluations / 5));
-      opt.set_local_optimizer(loc);
-    }
     std::vector<double> x(start.data(), start.data() + n);
+    std::vector<double> vlo(lo.data(), lo.data() + n), vhi(hi.data(), hi.data() + n);
     for (int i = 0; i < n; ++i) x[i] = std::clamp(x[i], vlo[i], vhi[i]);
-    double f = 0;
-    nlopt::result r = nlopt::FAILURE;
-    try {
-      r = opt.optimize(x, f);
-    } catch (const nlopt::forced_stop&) {
-      r = nlopt::FORCED_STOP;
-    } catch (const nlopt::roundoff_limited&) {
-      r = nlopt::ROUNDOFF_LIMITED;
-    } catch (const std::exception& e) {
-      return Error{ErrorCode::kNumerical, "nlopt", 0, o.algorithm, std::string("NLopt failed: ") + e.what()};
+    int budget = o.max_evaluations;
+    // Objective where the current run began (unknown for Halton starts).
+    double f_run_start = s == 0 ? res.initial_objective : std::numeric_limits<double>::infinity();
+    std::string start_reason;
+    int restarts = 0;
+    for (;;) {
+      // Stochastic algorithms (CRS, ISRES, MLSL) draw from NLopt's generator:
+      // seeding it before each start makes every run repeatable.
+      nlopt::srand(o.seed + static_cast<unsigned>(s));
+      nlopt::opt opt(algo->a, static_cast<unsigned>(n));
+      ctx.opt = &opt;
+      opt.set_lower_bounds(vlo);
+      opt.set_upper_bounds(vhi);
+      opt.set_min_objective(Objective, &ctx);
+      opt.set_maxeval(budget);
+      const double left = o.max_time_s - std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      if (left <= 0) break;
+      opt.set_maxtime(left);
+      opt.set_xtol_rel(o.xtol_rel);
+      opt.set_ftol_abs(o.ftol_abs);
+      if (!algo->global) {
+        std::vector<double> step(n);
+        for (int i = 0; i < n; ++i) step[i] = std::min(o.initial_step, 0.25 * (hi[i] - lo[i]));
+        opt.set_initial_step(step);
+      }
+      if (o.algorithm == "G_MLSL_LDS") {
+        nlopt::opt loc(local->a, static_cast<unsigned>(n));
+        loc.set_xtol_rel(o.xtol_rel);
+        loc.set_ftol_abs(o.ftol_abs);
+        loc.set_maxeval(std::max(10, o.max_evaluations / 5));
+        opt.set_local_optimizer(loc);
+      }
+      double f = 0;
+      nlopt::result r = nlopt::FAILURE;
+      try {
+        r = opt.optimize(x, f);  // x: the run's best point on return
+      } catch (const nlopt::forced_stop&) {
+        r = nlopt::FORCED_STOP;
+      } catch (const nlopt::roundoff_limited&) {
+        r = nlopt::ROUNDOFF_LIMITED;
+      } catch (const std::exception& e) {
+        return Error{ErrorCode::kNumerical, "nlopt", 0, o.algorithm, std::string("NLopt failed: ") + e.what()};
+      }
+      const int used = static_cast<int>(opt.get_numevals());
+      res.iterations += used;
+      budget -= used;
+      start_reason = ResultName(r);
+      const bool converged = r == nlopt::SUCCESS || r == nlopt::FTOL_REACHED || r == nlopt::XTOL_REACHED;
+      any_converged = any_converged || converged;
+      const bool improved = !(f_run_start - f <= o.restart_min_improvement);
+      if (algo->global || !converged || !improved || restarts >= o.max_restarts || budget < 2 * n + 2 ||
+          res.interrupted) {
+        break;
+      }
+      f_run_start = f;
+      ++restarts;
     }
-    reasons += (reasons.empty() ? "" : "; ") + std::string("start ") + std::to_string(s) + ": " + ResultName(r);
-    any_converged = any_converged || r == nlopt::SUCCESS || r == nlopt::FTOL_REACHED || r == nlopt::XTOL_REACHED;
-    res.iterations += static_cast<int>(opt.get_numevals());
+    reasons += (reasons.empty() ? "" : "; ") + std::string("start ") + std::to_string(s) + ": " + start_reason;
+    if (restarts > 0) reasons += " after " + std::to_string(restarts) + " restart" + (restarts > 1 ? "s" : "");
   }
   res.u = ctx.best_u;
   res.final_objective = ctx.best;

@@ -187,6 +187,37 @@ TEST(IdentSolvers, NloptFindsTheGnssNoiseScaleAndTheFisherSigmaCoversIt) {
   for (size_t i = 1; i < r->trace.size(); ++i) EXPECT_LE(r->trace[i].best, r->trace[i - 1].best);
 }
 
+// A local run that stops early (here: a loose ftol_abs ends the first run
+// after a few steps) is restarted from its best point; the restarts stay in
+// the start's evaluation budget and the result is never worse.
+TEST(IdentSolvers, NloptRestartsALocalRunThatStoppedWhileStillImproving) {
+  replay::ReplayConfig c = test::ConfigFor();
+  c.filter.gnss.sigma_scale = 2.5;  // truth 1
+  auto solve = [&](int restarts) {
+    Problem p = Make({"gnss.all.sigma_scale"}, ObjectiveKind::kInnovationLikelihood, c);
+    solvers::NloptOptions o;
+    o.algorithm = "LN_BOBYQA";
+    o.max_evaluations = 30;
+    o.ftol_abs = 20.0;
+    o.max_restarts = restarts;
+    auto r = solvers::SolveWithNlopt(p, p.StartPoint(), o);
+    EXPECT_TRUE(r.ok()) << r.error().ToString();
+    EXPECT_LE(r->iterations, 30);
+    return std::make_pair(*r, p.Value(r->u, 0));
+  };
+  const auto [once, est_once] = solve(0);
+  const auto [restarted, est_restarted] = solve(10);
+  EXPECT_EQ(once.termination.find("restart"), std::string::npos) << once.termination;
+  EXPECT_NE(restarted.termination.find("restart"), std::string::npos) << restarted.termination;
+  EXPECT_LT(restarted.final_objective, once.final_objective - 0.05)
+      << once.termination << " / " << restarted.termination;
+  EXPECT_LT(std::abs(est_restarted - 1.0), std::abs(est_once - 1.0)) << est_once << " -> " << est_restarted;
+  auto bad = solvers::NloptOptions{};
+  bad.max_restarts = -1;
+  Problem p = Make({"gnss.all.sigma_scale"}, ObjectiveKind::kInnovationLikelihood, c);
+  EXPECT_FALSE(solvers::SolveWithNlopt(p, p.StartPoint(), bad).ok());
+}
+
 // NLopt's stochastic algorithms draw from its Mersenne twister, whose state
 // is thread-local in NLopt 2.7 (libnlopt's TLS segment holds it), and the
 // adapter seeds it on the solving thread before every start: two solves on

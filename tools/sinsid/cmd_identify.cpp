@@ -56,7 +56,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
     std::vector<std::string> drives, truths, holdout;
     std::string config, params = "gm,biases,scale_factors", solver = "auto", objective = "likelihood", priors,
                 param_config, out, loss = "none";
-    int max_rounds = 2, max_iterations = 10, max_evals = 120, threads = 2, starts = 1;
+    int max_rounds = 2, max_iterations = 10, max_evals = 120, threads = 2, starts = 1, restarts = 10;
     double max_time_s = 1e9;
     bool force = false, list = false, quiet = false, report = false;
   };
@@ -77,7 +77,10 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
   sub->add_option("--truth", a->truths, "truth of each DRIVE in order: simulator truth file or gnss-ins-sim folder (adds INS-minus-truth scores)");
   sub->add_option("--max-rounds", a->max_rounds, "auto: alternations of the two stages")->capture_default_str();
   sub->add_option("--max-iterations", a->max_iterations, "Ceres iterations per stage")->capture_default_str();
-  sub->add_option("--max-evals", a->max_evals, "NLopt evaluations per start")->capture_default_str();
+  sub->add_option("--max-evals", a->max_evals, "NLopt evaluations per start, restarts included")->capture_default_str();
+  sub->add_option("--restarts", a->restarts,
+                  "NLopt local algorithms: restarts from the best point while a run still improved the objective by > 0.05")
+      ->capture_default_str();
   sub->add_option("--starts", a->starts, "NLopt multi-start count")->capture_default_str();
   sub->add_option("--max-time", a->max_time_s, "time budget per solver stage (s)");
   sub->add_option("--loss", a->loss, "Ceres robust loss: none, huber, cauchy")->capture_default_str();
@@ -171,6 +174,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
       o.nlopt.max_evaluations = a->max_evals;
       o.nlopt.max_time_s = a->max_time_s;
       o.nlopt.starts = a->starts;
+      o.nlopt.max_restarts = a->restarts;
       o.stop = &g_stop;
       const auto t0 = std::chrono::steady_clock::now();
       if (!a->quiet) {

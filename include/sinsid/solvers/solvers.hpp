@@ -75,6 +75,16 @@ struct NloptOptions {
   double xtol_rel = 1e-3, ftol_abs = 1e-3;
   double initial_step = 0.3;     ///< solver units (about 35 % on log parameters)
   int starts = 1;                ///< multi-start: the start point plus starts-1 Halton points
+  /// Local (LN_) algorithms: restart from the best point while a run ended by
+  /// ftol/xtol improved the objective by more than restart_min_improvement
+  /// (objective units, like CeresOptions::function_tolerance_abs) and the
+  /// start's evaluation budget still holds a new model (2n+2 evaluations).
+  /// A restart resets BOBYQA's trust region / the simplex, which can have
+  /// collapsed to a crawl along a curved valley: on the 22-parameter 10-h
+  /// precision set one BOBYQA run stopped 79 units of -2 ln L above the
+  /// optimum while still gaining 0.02-0.03 per evaluation.
+  int max_restarts = 10;
+  double restart_min_improvement = 0.05;
   unsigned seed = 1;             ///< NLopt's stochastic algorithms
   const std::atomic<bool>* stop = nullptr;
   ProgressFn progress;
