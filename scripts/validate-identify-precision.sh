@@ -27,7 +27,7 @@
 # but weakly excited; unexcited ones held.
 #   [DRIVES=N] scripts/validate-identify-precision.sh [SINSID_BINARY] [OUT_DIR]
 # Defaults: build/release/tools/sinsid, results/validation/identify-precision
-# (replaced on every run). About 50 min on 2 cores.
+# (replaced on every run). About 60 min on 2 cores (NLopt alone: 36 min).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 sinsid="${1:-$root/build/release/tools/sinsid}"
