@@ -236,10 +236,7 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
   res.undetermined_directions.resize(full->num_parameters(), 0);
   res.undetermined_scale.resize(full->num_parameters());
   if (!res.interrupted) {
-    // null_directions_u is 0 x 0 (not n x 0) at full rank.
-    if (post.null_directions_u.cols() > 0) {
-      res.undetermined_directions = post.null_scale.cwiseInverse().asDiagonal() * post.null_directions_u;
-    }
+    res.undetermined_directions = post.null_scale.cwiseInverse().asDiagonal() * post.null_directions_u;
     for (int i = 0; i < full->num_parameters(); ++i) {
       const Parameter& q = full->parameters()[full->coordinates()[i].parameter];
       res.undetermined_scale[i] = post.null_scale[i] * ident::ValuePerSolverUnit(q, u_est[i]);

@@ -335,6 +335,7 @@ Posterior MakePosterior(const Problem& p, const Eigen::VectorXd& u, const Eigen:
   Eigen::VectorXd inv = Eigen::VectorXd::Zero(n);
   post.rank = 0;
   post.in_null_space.assign(n, false);
+  post.null_directions_u.resize(n, 0);  // n x 0 at full rank
   double emin_kept = emax;
   // A direction whose 1-sigma extent exceeds the bound box of a coordinate it
   // moves is not determined by the data either, however large its eigenvalue

@@ -178,7 +178,7 @@ struct Posterior {
   std::vector<bool> in_null_space;  ///< coordinate not determined (rank deficiency)
   /// The undetermined directions in solver coordinates (columns; orthonormal
   /// after Jacobi scaling, i.e. null_scale.asDiagonal().inverse() * column is
-  /// a unit eigenvector). Empty when rank is full.
+  /// a unit eigenvector). n x 0 when rank is full.
   Eigen::MatrixXd null_directions_u;
   Eigen::VectorXd null_scale;  ///< the Jacobi scale 1/sqrt(I_ii) per coordinate
 };
