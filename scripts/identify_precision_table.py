@@ -13,14 +13,14 @@ Criteria
   them". A parameter counts as excited when its posterior sigma is at most half its
   tolerance, so that an efficient estimator lands within the tolerance with 95 %
   probability: it must then be within the tolerance. An updated parameter with a larger
-  sigma (weakly excited: updated because its sigma is below the tool's hold threshold,
-  50 ppm / 20 arcsec by default) must be consistent with truth within 3 sigma, the
+  sigma (weakly excited: updated because the data at least halve its prior sigma)
+  must be consistent with truth within 3 sigma, the
   honesty criterion. Held parameters are listed with the reason.
-- The truth a parameter is compared with is the part of it the data determine: the
-  estimates carry no component along the posterior's undetermined directions
-  (minimum-norm update; e.g. a common rotation of both triads, which only moves the
-  body frame), so the truth's component along them is removed the same way, with the
-  scaled coordinates of qa.json posterior.undetermined.
+- Misalignments are compared in sinsid's body-frame convention: a common rotation of
+  both triads is not determined by any drive (the alignment absorbs it), so the body
+  frame is fixed by the accelerometer triad (accel x_y, x_z, y_z = 0, not identified;
+  docs/identification.md section 1). The truth is rotated into that frame to first
+  order: K' = K (I + [theta x]) with theta = (K_a(y,z), -K_a(x,z), K_a(x,y)).
 """
 import json
 import os
@@ -38,18 +38,20 @@ def tolerance(name, t):
 
 
 def determined_truth(qa, truth):
-    """truth minus its component along the undetermined directions (scaled coordinates)."""
-    ps = qa["parameters"]
-    t = [truth[p["name"]] for p in ps]
-    und = qa["posterior"].get("undetermined", {"directions": [], "scale": []})
-    if not und["directions"]:
-        return t
-    scale = und["scale"]
-    y = [(t[i] - ps[i]["factory"]) / scale[i] if scale[i] else 0.0 for i in range(len(ps))]
-    for d in und["directions"]:
-        c = sum(d[i] * y[i] for i in range(len(ps)))
-        y = [y[i] - c * d[i] for i in range(len(ps))]
-    return [ps[i]["factory"] + scale[i] * y[i] if scale[i] else t[i] for i in range(len(ps))]
+    """truth in the accelerometer body-frame convention (misalignments; others unchanged)."""
+    a = lambda k: truth.get(f"accel.{k}_arcsec", 0.0)
+    th = [a("y.misalignment_z"), -a("x.misalignment_z"), a("x.misalignment_y")]
+    W = {("x", "y"): -th[2], ("x", "z"): th[1], ("y", "x"): th[2], ("y", "z"): -th[0], ("z", "x"): -th[1],
+         ("z", "y"): th[0]}
+    out = []
+    for p in qa["parameters"]:
+        n = p["name"]
+        t = truth[n]
+        parts = n.split(".")
+        if "misalignment" in n:
+            t += W[(parts[1], parts[2].split("_")[1])]
+        out.append(t)
+    return out
 
 
 def main(out):

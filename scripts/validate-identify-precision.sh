@@ -25,7 +25,7 @@
 # 15 % of truth; scale factors within 30 ppm, misalignments within 10 arcsec where
 # excited (posterior sigma <= half the tolerance), within 3 sigma where updated
 # but weakly excited; unexcited ones held.
-#   [DRIVES=N] scripts/validate-identify-precision.sh [SINSID_BINARY] [OUT_DIR]
+#   [DRIVES=N] [RUNS="auto ceres nlopt"] scripts/validate-identify-precision.sh [SINSID_BINARY] [OUT_DIR]
 # Defaults: build/release/tools/sinsid, results/validation/identify-precision
 # (replaced on every run). About 60 min on 2 cores (NLopt alone: 36 min).
 set -euo pipefail
@@ -127,8 +127,9 @@ run() {  # name, identify options...
 }
 # Ceres at most 6 iterations per stage (10 by default) to keep the run short.
 all="gm,$det"
-run auto  --params "$all" --solver auto --max-iterations 6
-run ceres --params "$all" --solver ceres --objective likelihood --max-iterations 6
-run nlopt --params "$all" --solver nlopt:LN_BOBYQA --objective likelihood --max-evals 1000
+runs=" ${RUNS:-auto ceres nlopt} "
+[[ $runs == *" auto "* ]] && run auto  --params "$all" --solver auto --max-iterations 6
+[[ $runs == *" ceres "* ]] && run ceres --params "$all" --solver ceres --objective likelihood --max-iterations 6
+[[ $runs == *" nlopt "* ]] && run nlopt --params "$all" --solver nlopt:LN_BOBYQA --objective likelihood --max-evals 1000
 
 python3 "$root/scripts/identify_precision_table.py" "$out"

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <optional>
 
 #include "sinsid/core/hash.hpp"
 
@@ -83,6 +84,7 @@ Expected<SolveResult> RunStage(const Problem& p, const std::string& solver, cons
   const Eigen::VectorXd u0 = p.StartPoint();
   if (solver == "ceres") {
     CeresOptions c = o.ceres;
+    c.covariance = false;  // the workflow's posterior replaces it
     c.stop = o.stop;
     if (o.progress) c.progress = [&](const std::string&, const TraceEntry& t) { o.progress(stage + "/ceres", t); };
     return SolveWithCeres(p, u0, c);
@@ -121,6 +123,11 @@ nlohmann::json ParamJson(const ParameterResult& p) {
                       {"estimate", p.estimate}, {"sigma", Finite(p.sigma)}, {"factory", p.factory},
                       {"delta", p.value - p.factory}, {"updated", p.updated}};
   if (p.drive >= 0) j["drive"] = p.drive;
+  if (p.shared_part) j["shared_part_of_per_drive"] = true;
+  j["joint_sigma"] = Finite(p.joint_sigma);
+  j["information_gain"] = Finite(p.information_gain);
+  j["model_error_factor"] = Finite(p.model_error_factor);
+  j["at_bound"] = p.at_bound;
   if (!p.updated) j["reason"] = p.reason;
   if (!p.prior_source.empty()) j["prior"] = {{"value", p.prior_value}, {"sigma", p.prior_sigma}, {"source", p.prior_source}};
   return j;
@@ -142,7 +149,6 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
 
   ident::ObjectiveOptions likelihood = o.objective_options;
   likelihood.kind = ObjectiveKind::kInnovationLikelihood;
-  double previous = std::numeric_limits<double>::infinity();
   int64_t evals = 0;
   double replay_s = 0;
   struct Plan {
@@ -172,82 +178,148 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
   };
   const auto S = Subset(params, ident::ParamClass::kStochastic);
   const auto D = Subset(params, ident::ParamClass::kDeterministic);
-  const int rounds = auto_mode ? std::max(1, o.max_rounds) : 1;
-  for (int round = 0; round < rounds && !res.interrupted; ++round) {
-    std::vector<Plan> plan;
-    if (auto_mode) {
-      if (!S.empty()) plan.push_back({"stochastic", "nlopt:" + o.nlopt.algorithm, S, ObjectiveKind::kInnovationLikelihood});
-      if (!D.empty()) plan.push_back({"deterministic", "ceres", D, ObjectiveKind::kResidualLeastSquares});
-    } else {
-      plan.push_back({"all", o.solver, params, o.objective});
+  if (auto_mode) {
+    // Deterministic first: with the factory noise model the scale factors and
+    // biases take up what they explain, so that the stochastic stage does not
+    // turn unmodelled deterministic errors into drift (or drift into nothing).
+    double previous = std::numeric_limits<double>::infinity();
+    for (int round = 0; round < std::max(0, o.max_rounds) && !res.interrupted; ++round) {
+      if (!D.empty()) {
+        if (Status s = run({"deterministic", "ceres", D, ObjectiveKind::kInnovationLikelihood}); !s) return s.error();
+      }
+      if (!S.empty() && !res.interrupted) {
+        if (Status s = run({"stochastic", "nlopt:" + o.nlopt.algorithm, S, ObjectiveKind::kInnovationLikelihood}); !s) {
+          return s.error();
+        }
+      }
+      res.rounds = round + 1;
+      const double obj = res.stages.back().solve.final_objective;
+      const double change = std::abs(previous - obj) / std::max(1.0, std::abs(obj));
+      previous = obj;
+      if (change < o.round_tolerance) break;
     }
-    for (const Plan& st : plan) {
-      if (res.interrupted) break;
-      if (Status s = run(st); !s) return s.error();
+    // The joint stage: the written point is a stationary point of the one
+    // posterior over every parameter, not of one block given the others.
+    const bool both = !S.empty() && !D.empty();
+    if ((both || res.stages.empty()) && o.joint_stage && !res.interrupted) {
+      if (Status s = run({"joint", "ceres", params, ObjectiveKind::kInnovationLikelihood}); !s) return s.error();
     }
-    res.rounds = round + 1;
-    if (!auto_mode || res.interrupted) break;
-    // Convergence of the alternation: the likelihood of all parameters.
-    auto full = Problem::Create(cases, params, likelihood);
-    if (!full) return full.error();
-    const ident::Evaluation e = full->Evaluate(full->StartPoint());
-    evals += 1;
-    if (!e.ok) return Error{ErrorCode::kNumerical, "identify", 0, "round", e.error};
-    const double change = std::abs(previous - e.objective) / std::max(1.0, std::abs(e.objective));
-    previous = e.objective;
-    if (change < o.round_tolerance) break;
+  } else {
+    if (Status s = run({"all", o.solver, params, o.objective}); !s) return s.error();
+    res.rounds = 1;
   }
-  // Posterior over every parameter: Fisher information of the likelihood.
-  auto full = Problem::Create(cases, params, likelihood);
-  if (!full) return full.error();
-  const Eigen::VectorXd u = full->StartPoint();
-  const ident::Evaluation at = full->Evaluate(u, true);
-  if (!at.ok) return Error{ErrorCode::kNumerical, "identify", 0, "posterior", at.error};
+
+  // Posterior and the hold decisions, repeated at the written calibration
+  // until no further parameter is held (each pass but the last holds at
+  // least one more, so at most params.size() + 1 passes).
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  std::vector<bool> held(params.size(), false);
+  std::vector<std::string> reason(params.size());
+  std::vector<double> estimate_when_held;  // per coordinate
+  std::optional<Problem> full;
   ident::Posterior post;
-  if (!res.interrupted) {
+  Eigen::VectorXd u;
+  for (size_t pass = 0; pass <= params.size(); ++pass) {
+    full.reset();
+    auto fp = Problem::Create(cases, params, likelihood);
+    if (!fp) return fp.error();
+    full.emplace(std::move(*fp));
+    u = full->StartPoint();
+    if (estimate_when_held.empty()) estimate_when_held.assign(full->num_parameters(), 0.0);
+    if (res.interrupted) break;
+    const ident::Evaluation at = full->Evaluate(u, true);
+    if (!at.ok) return Error{ErrorCode::kNumerical, "identify", 0, "posterior", at.error};
     Eigen::MatrixXd J;
     std::vector<ident::Evaluation> plus, minus;
     Eigen::VectorXd h;
     full->FreezeGate(at);  // derivatives of the smooth model: gate decisions held fixed
     if (Status s = full->Jacobian(u, o.posterior_step, &J, &plus, &minus, &h); !s) return s.error();
-    const Eigen::MatrixXd info = ident::LikelihoodFisherInformation(*full, at, plus, minus, h);
-    post = ident::MakePosterior(*full, u, info);
-  } else {  // interrupted: write the best point so far, every parameter held
+    Eigen::MatrixXd scores;
+    const Eigen::MatrixXd info = ident::LikelihoodFisherInformation(*full, at, plus, minus, h, o.hac_lag_epochs,
+                                                                    o.robust_covariance ? &scores : nullptr);
+    std::vector<bool> held_u(full->num_parameters());
+    for (int i = 0; i < full->num_parameters(); ++i) held_u[i] = held[full->coordinates()[i].parameter];
+    post = ident::MakePosterior(*full, u, info, held_u, 1e-12, o.robust_covariance ? &scores : nullptr);
+    full->Unfreeze();
+    evals += full->evaluations();
+    replay_s += full->replay_seconds();
+    res.hold_passes = static_cast<int>(pass) + 1;
+    // Decide for every parameter still estimated (a per-drive parameter as a
+    // whole: estimated for all drives or none).
+    const Eigen::VectorXd lo = full->LowerBounds(), hi = full->UpperBounds();
+    bool newly_held = false;
+    for (size_t j = 0; j < params.size(); ++j) {
+      if (held[j]) continue;
+      const Parameter& q = params[j];
+      std::string why;
+      for (int i = 0; i < full->num_parameters() && why.empty(); ++i) {
+        if (full->coordinates()[i].parameter != static_cast<int>(j)) continue;
+        const std::string& label = full->coordinates()[i].label;
+        const double tol = 1e-9 * std::max(1.0, std::abs(u[i]));
+        const double value = full->Value(u, i);
+        const double sig = post.sigma[i], gain = post.information_gain[i];
+        const double hold_limit = q.def.hold_sigma > 0
+                                      ? (q.def.transform == ident::Transform::kLog ? q.def.hold_sigma * value : q.def.hold_sigma)
+                                      : kInf;
+        char buf[320];
+        if (u[i] <= lo[i] + tol || u[i] >= hi[i] - tol) {
+          std::snprintf(buf, sizeof buf, "estimate %.6g %s of %s at its %s bound", value, q.def.unit.c_str(),
+                        label.c_str(), u[i] <= lo[i] + tol ? "lower" : "upper");
+          why = buf;
+        } else if (!post.determined[i]) {
+          why = "not determined by these drives (" + label + " has no prior and lies in a singular direction)";
+        } else if (gain < o.min_information_gain) {
+          std::snprintf(buf, sizeof buf,
+                        "information gain %.3g < %.3g: posterior sigma %.4g %s of %s against prior sigma %.4g (%s)",
+                        gain, o.min_information_gain, sig, q.def.unit.c_str(), label.c_str(),
+                        q.prior ? q.prior->sigma : kInf, q.prior ? q.prior->source.c_str() : "none");
+          why = buf;
+        } else if (sig > hold_limit) {
+          std::snprintf(buf, sizeof buf, "posterior sigma %.4g %s of %s above its hold_sigma %.4g", sig,
+                        q.def.unit.c_str(), label.c_str(), hold_limit);
+          why = buf;
+        }
+      }
+      if (why.empty()) continue;
+      held[j] = true;
+      reason[j] = why;
+      newly_held = true;
+      for (int i = 0; i < full->num_parameters(); ++i) {
+        if (full->coordinates()[i].parameter == static_cast<int>(j)) estimate_when_held[i] = full->Value(u, i);
+      }
+    }
+    if (!newly_held) break;
+    // Held parameters go back to their factory values (the written
+    // calibration); the next pass computes the posterior there. The others
+    // keep the joint estimate: their sigma marginalizes the held ones, so
+    // nothing is solved again conditionally on a held value as if it were exact.
+    for (size_t j = 0; j < params.size(); ++j) {
+      if (!held[j]) continue;
+      for (size_t d = 0; d < cases.size(); ++d) {
+        ident::SetValue(params[j].def, ident::GetValue(params[j].def, drives[d].config), &cases[d].config);
+      }
+    }
+  }
+  if (res.interrupted) {  // write the best point so far, every parameter held
     const int n = full->num_parameters();
-    post.sigma = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
+    post.sigma = post.joint_sigma = Eigen::VectorXd::Constant(n, kInf);
+    post.information_gain = Eigen::VectorXd::Zero(n);
     post.correlation = Eigen::MatrixXd::Identity(n, n);
-    post.in_null_space.assign(n, false);
+    post.covariance_u = Eigen::MatrixXd::Identity(n, n);
+    for (size_t j = 0; j < params.size(); ++j) {
+      if (!held[j]) reason[j] = "identification interrupted before convergence (no posterior computed)";
+      held[j] = true;
+    }
+    for (int i = 0; i < n; ++i) estimate_when_held[i] = full->Value(u, i);
   }
-  // Estimates: the components along undetermined directions stay at the
-  // factory value (minimum-norm update, docs/identification.md section 4);
-  // otherwise a parameter that only partly lies in such a direction would
-  // carry the solver's arbitrary excursion along it with a finite sigma.
-  Eigen::VectorXd u_est = u;
-  if (!res.interrupted) {
-    auto factory = Problem::Create(drives, params, likelihood);
-    if (!factory) return factory.error();
-    u_est = ident::RemoveUndetermined(*full, post, u, factory->StartPoint());
-  }
-  evals += full->evaluations();
-  replay_s += full->replay_seconds();
   res.correlation = post.correlation;
   res.rank = post.rank;
   res.condition_number = post.condition_number;
-  res.undetermined_directions.resize(full->num_parameters(), 0);
-  res.undetermined_scale.resize(full->num_parameters());
-  if (!res.interrupted) {
-    res.undetermined_directions = post.null_scale.cwiseInverse().asDiagonal() * post.null_directions_u;
-    for (int i = 0; i < full->num_parameters(); ++i) {
-      const Parameter& q = full->parameters()[full->coordinates()[i].parameter];
-      res.undetermined_scale[i] = post.null_scale[i] * ident::ValuePerSolverUnit(q, u_est[i]);
-    }
-  } else {
-    res.undetermined_scale.setZero();
-  }
 
-  // Field configs: updated parameters at their estimate, held ones at factory.
+  // Results per coordinate; field configs per drive and for the unit.
   res.configs.clear();
   for (const auto& d : drives) res.configs.push_back(d.config);
+  res.unit_config = drives.front().config;
   for (int i = 0; i < full->num_parameters(); ++i) {
     const auto& co = full->coordinates()[i];
     const Parameter& q = full->parameters()[co.parameter];
@@ -256,29 +328,74 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
     pr.unit = q.def.unit;
     pr.drive = co.drive;
     pr.factory = q.factory;
-    pr.estimate = full->Value(u_est, i);
+    pr.updated = !held[co.parameter];
+    pr.estimate = pr.updated ? full->Value(u, i) : estimate_when_held[i];
     pr.sigma = post.sigma[i];
+    pr.joint_sigma = post.joint_sigma[i];
+    pr.information_gain = post.information_gain[i];
+    pr.model_error_factor = post.model_error_factor.size() ? post.model_error_factor[i] : 1.0;
+    pr.at_bound = reason[co.parameter].find(" bound") != std::string::npos;
     if (q.prior) {
       pr.prior_source = q.prior->source;
       pr.prior_value = q.prior->value;
       pr.prior_sigma = q.prior->sigma;
     }
-    const double limit = q.prior ? o.hold_prior_ratio * q.prior->sigma
-                                 : (q.def.transform == ident::Transform::kLog ? q.def.hold_sigma * pr.estimate
-                                                                              : q.def.hold_sigma);
-    if (res.interrupted) {
-      pr.reason = "identification interrupted before convergence (no posterior computed)";
-    } else if (post.in_null_space[i] || !std::isfinite(pr.sigma)) {
-      pr.reason = "not observable on these drives (information matrix rank deficient in this direction)";
-    } else if (pr.sigma > limit) {
-      pr.reason = "posterior sigma " + std::to_string(pr.sigma) + " " + q.def.unit + " above the hold threshold " +
-                  std::to_string(limit) + " " + q.def.unit + (q.prior ? " (fraction of the prior sigma)" : "");
-    } else {
-      pr.updated = true;
-    }
+    pr.reason = pr.updated ? std::string() : reason[co.parameter];
     pr.value = pr.updated ? pr.estimate : pr.factory;
     for (size_t d = 0; d < res.configs.size(); ++d) {
       if (co.drive < 0 || co.drive == static_cast<int>(d)) ident::SetValue(q.def, pr.value, &res.configs[d]);
+    }
+    if (co.drive < 0 && pr.updated) {
+      ident::SetValue(q.def, pr.value, &res.unit_config);
+      ident::SetStatedSigma(q.def, pr.sigma, &res.unit_config);
+    }
+    res.parameters.push_back(pr);
+  }
+  // Shared parts of per-drive parameters: the mean over the drives, with the
+  // sigma of the mean from the covariance of the written calibration (which
+  // holds each run's confounding with its own initial Gauss-Markov state).
+  for (size_t j = 0; j < params.size() && !res.interrupted; ++j) {
+    std::vector<int> idx;
+    for (int i = 0; i < full->num_parameters(); ++i) {
+      if (full->coordinates()[i].parameter == static_cast<int>(j) && full->coordinates()[i].drive >= 0) idx.push_back(i);
+    }
+    if (idx.empty() || held[j]) continue;
+    const Parameter& q = params[j];
+    const double m = static_cast<double>(idx.size());
+    double mean = 0, var = 0;
+    for (int a : idx) mean += full->Value(u, a) / m;
+    for (int a : idx) {
+      for (int b : idx) {
+        var += post.covariance_u(a, b) * ident::ValuePerSolverUnit(q, u[a]) * ident::ValuePerSolverUnit(q, u[b]) / (m * m);
+      }
+    }
+    ParameterResult pr;
+    pr.name = q.def.name;
+    pr.unit = q.def.unit;
+    pr.shared_part = true;
+    pr.factory = q.factory;
+    pr.estimate = mean;
+    pr.sigma = pr.joint_sigma = std::sqrt(std::max(0.0, var));
+    if (q.prior) {
+      pr.prior_source = q.prior->source;
+      pr.prior_value = q.prior->value;
+      pr.prior_sigma = q.prior->sigma;
+    }
+    pr.information_gain = q.prior && pr.sigma > 0 ? q.prior->sigma / pr.sigma : 0.0;
+    pr.updated = pr.information_gain >= o.min_information_gain;
+    if (!pr.updated) {
+      char buf[256];
+      std::snprintf(buf, sizeof buf,
+                    "shared part of the per-drive values: sigma of their mean %.4g %s, information gain %.3g < %.3g "
+                    "against the prior sigma %.4g",
+                    pr.sigma, q.def.unit.c_str(), pr.information_gain, o.min_information_gain, pr.prior_sigma);
+      pr.reason = buf;
+      pr.sigma = pr.prior_sigma;
+    }
+    pr.value = pr.updated ? pr.estimate : pr.factory;
+    if (pr.updated) {
+      ident::SetValue(q.def, pr.value, &res.unit_config);
+      ident::SetStatedSigma(q.def, pr.sigma, &res.unit_config);
     }
     res.parameters.push_back(pr);
   }
@@ -286,7 +403,7 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
   for (const auto& c : holdout) {
     replay::ReplayConfig cfg = c.config;
     for (const auto& pr : res.parameters) {
-      if (pr.drive >= 0 || !pr.updated) continue;  // per-drive values do not transfer
+      if (pr.drive >= 0 || !pr.updated) continue;  // per-drive values do not transfer; shared parts do
       auto def = ident::LookupParameter(pr.name);
       if (def) ident::SetValue(*def, pr.value, &cfg);
     }
@@ -299,13 +416,14 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
 }
 
 nlohmann::json CalibrationJson(const IdentifyResult& r, const IdentifyOptions& o) {
-  nlohmann::json j = replay::ToJson(r.configs.front());
+  nlohmann::json j = replay::ToJson(r.unit_config);
   nlohmann::json ps = nlohmann::json::array();
   for (const auto& p : r.parameters) ps.push_back(ParamJson(p));
   j["identification"] = {{"schema_version", 1},
                          {"written_by", "sinsid identify"},
                          {"solver", o.solver},
-                         {"note", "values of held parameters are the factory values; see qa.json"},
+                         {"note", "values of held parameters are the factory values; per-drive values (drive) are "
+                                  "not part of the unit calibration, their shared part is when updated; see qa.json"},
                          {"parameters", ps}};
   return j;
 }
@@ -346,7 +464,7 @@ nlohmann::json QaJson(const IdentifyResult& r, const IdentifyOptions& o, const O
   std::vector<std::string> names;
   for (const auto& p : r.parameters) {
     ps.push_back(ParamJson(p));
-    names.push_back(p.name);
+    if (!p.shared_part) names.push_back(p.name);  // the correlation rows are the solver coordinates
   }
   j["parameters"] = ps;
   nlohmann::json C = nlohmann::json::array();
@@ -356,24 +474,18 @@ nlohmann::json QaJson(const IdentifyResult& r, const IdentifyOptions& o, const O
     C.push_back(row);
   }
   j["correlation"] = {{"names", names}, {"matrix", C}};
-  j["posterior"] = {{"information", "expected Fisher information of the innovation likelihood (central differences)"},
-                    {"rank", r.rank},
-                    {"parameters", static_cast<int>(r.parameters.size())},
-                    {"condition_number", Finite(r.condition_number)}};
-  {
-    nlohmann::json dirs = nlohmann::json::array(), scale = nlohmann::json::array();
-    for (Eigen::Index k = 0; k < r.undetermined_directions.cols(); ++k) {
-      nlohmann::json col = nlohmann::json::array();
-      for (Eigen::Index i = 0; i < r.undetermined_directions.rows(); ++i) col.push_back(r.undetermined_directions(i, k));
-      dirs.push_back(col);
-    }
-    for (Eigen::Index i = 0; i < r.undetermined_scale.size(); ++i) scale.push_back(Finite(r.undetermined_scale[i]));
-    j["posterior"]["undetermined"] = {
-        {"note", "direction k moves parameter i by scale[i] * directions[k][i] (edge unit); directions are "
-                 "orthonormal; the estimates have no component along them (minimum-norm update)"},
-        {"scale", scale},
-        {"directions", dirs}};
-  }
+  j["posterior"] = {
+      {"information", "Laplace approximation at the written calibration: expected Fisher information of the innovation "
+                      "likelihood (central differences, gate decisions frozen) plus the prior information"},
+      {"held_parameters", "written at their factory values with their prior sigma; marginalized in the covariance of "
+                          "the others (their uncertainty is in the sigma of every parameter they correlate with)"},
+      {"rule", "updated when information_gain = prior sigma / posterior sigma >= min_information_gain and the "
+               "estimate is not at a bound; otherwise held at the factory value"},
+      {"min_information_gain", o.min_information_gain},
+      {"passes", r.hold_passes},
+      {"rank", r.rank},
+      {"parameters", static_cast<int>(r.correlation.rows())},
+      {"condition_number", Finite(r.condition_number)}};
   nlohmann::json before = nlohmann::json::array(), after = nlohmann::json::array();
   for (const auto& m : r.before) before.push_back(MetricsJson(m));
   for (const auto& m : r.after) after.push_back(MetricsJson(m));

@@ -38,49 +38,52 @@ struct Row {
   const char* unit;
   Transform t;
   ParamClass cls;
-  double lower, upper, typical, hold_sigma;
+  double lower, upper, typical, prior_sigma;
   bool axis_all_only;  // only "all" is meaningful
   const char* description;
 };
 
-// Bounds and typical magnitudes are generous physical limits for tactical to
-// automotive grade units; hold_sigma: the largest posterior sigma for which
-// an estimate is written (relative for log parameters).
+// Bounds: physical limits for navigation to tactical grade units (a drift
+// correlation time below 30 s is white noise, not a drift). prior_sigma: the
+// default 1-sigma prior around the factory value when neither the config
+// (calibration KEY_sigma) nor --priors / --param-config states one; relative
+// (the sigma of ln value) for log parameters. They are wide on purpose: a
+// prior must cover every unit it is applied to, or the posterior is biased.
 constexpr Transform L = Transform::kLog, N = Transform::kLinear;
 constexpr ParamClass S = ParamClass::kStochastic, D = ParamClass::kDeterministic;
 const Row kRows[] = {
-    {"gyro", "drift_tau_s", kDriftTau, "s", L, S, 1.0, 1e6, 1, 0.5, false,
+    {"gyro", "drift_tau_s", kDriftTau, "s", L, S, 30.0, 1e5, 1, 1.5, false,
      "correlation time tau = 1/alpha of the gyro drift Gauss-Markov process, Eq. (9)"},
-    {"gyro", "drift_sigma_deg_per_h", kDriftSigma, "deg/h", L, S, 1e-4, 1e3, 1, 0.5, false,
+    {"gyro", "drift_sigma_deg_per_h", kDriftSigma, "deg/h", L, S, 1e-3, 1e3, 1, 1.0, false,
      "stationary standard deviation sigma of the gyro drift, Eq. (9)-(10)"},
-    {"accel", "bias_tau_s", kBiasTau, "s", L, S, 1.0, 1e6, 1, 0.5, false,
+    {"accel", "bias_tau_s", kBiasTau, "s", L, S, 30.0, 1e5, 1, 1.5, false,
      "correlation time tau = 1/alpha of the accelerometer bias Gauss-Markov process"},
-    {"accel", "bias_sigma_ug", kBiasSigma, "ug", L, S, 0.01, 1e5, 1, 0.5, false,
+    {"accel", "bias_sigma_ug", kBiasSigma, "ug", L, S, 0.1, 1e5, 1, 1.0, false,
      "stationary standard deviation sigma of the accelerometer bias"},
-    {"gyro", "arw_deg_per_sqrt_h", kArw, "deg/sqrt(h)", L, S, 1e-5, 10.0, 1, 0.5, false, "gyro angle random walk"},
-    {"accel", "vrw_ug_per_sqrt_hz", kVrw, "ug/sqrt(Hz)", L, S, 0.01, 1e4, 1, 0.5, false,
+    {"gyro", "arw_deg_per_sqrt_h", kArw, "deg/sqrt(h)", L, S, 1e-5, 10.0, 1, 1.0, false, "gyro angle random walk"},
+    {"accel", "vrw_ug_per_sqrt_hz", kVrw, "ug/sqrt(Hz)", L, S, 0.01, 1e4, 1, 1.0, false,
      "accelerometer velocity random walk"},
-    {"gyro", "turn_on_bias_deg_per_h", kGyroTurnOn, "deg/h", N, D, -3600.0, 3600.0, 1.0, 0.5, false,
+    {"gyro", "turn_on_bias_deg_per_h", kGyroTurnOn, "deg/h", N, D, -3600.0, 3600.0, 1.0, 1.0, false,
      "gyro bias b of the calibration model y = K x + b (this run's turn-on bias)"},
-    {"accel", "turn_on_bias_ug", kAccelTurnOn, "ug", N, D, -1e5, 1e5, 100.0, 50.0, false,
+    {"accel", "turn_on_bias_ug", kAccelTurnOn, "ug", N, D, -1e5, 1e5, 100.0, 1000.0, false,
      "accelerometer bias b of the calibration model y = K x + b"},
-    {"gyro", "scale_factor_ppm", kGyroSf, "ppm", N, D, -1e5, 1e5, 100.0, 50.0, false,
+    {"gyro", "scale_factor_ppm", kGyroSf, "ppm", N, D, -1e5, 1e5, 100.0, 1000.0, false,
      "gyro scale-factor error (diagonal of K - I)"},
-    {"accel", "scale_factor_ppm", kAccelSf, "ppm", N, D, -1e5, 1e5, 100.0, 50.0, false,
+    {"accel", "scale_factor_ppm", kAccelSf, "ppm", N, D, -1e5, 1e5, 100.0, 1000.0, false,
      "accelerometer scale-factor error (diagonal of K - I)"},
-    {"gyro", "misalignment_J_arcsec", kGyroMis, "arcsec", N, D, -3600.0, 3600.0, 30.0, 20.0, false,
+    {"gyro", "misalignment_J_arcsec", kGyroMis, "arcsec", N, D, -3600.0, 3600.0, 30.0, 300.0, false,
      "gyro axis misalignment: sensitivity of sensor axis AXIS to body axis J, K(AXIS, J)"},
-    {"accel", "misalignment_J_arcsec", kAccelMis, "arcsec", N, D, -3600.0, 3600.0, 30.0, 20.0, false,
+    {"accel", "misalignment_J_arcsec", kAccelMis, "arcsec", N, D, -3600.0, 3600.0, 30.0, 300.0, false,
      "accelerometer axis misalignment: sensitivity of sensor axis AXIS to body axis J, K(AXIS, J)"},
-    {"gyro", "bias_thermal_deg_per_h_per_degC", kGyroThermal, "deg/h/degC", N, D, -100.0, 100.0, 0.01, 0.01, false,
+    {"gyro", "bias_thermal_deg_per_h_per_degC", kGyroThermal, "deg/h/degC", N, D, -100.0, 100.0, 0.01, 0.1, false,
      "first-order thermal coefficient c1 of the gyro bias, b(T) = b + c1 (T - T0)"},
-    {"accel", "bias_thermal_ug_per_degC", kAccelThermal, "ug/degC", N, D, -1e4, 1e4, 10.0, 5.0, false,
+    {"accel", "bias_thermal_ug_per_degC", kAccelThermal, "ug/degC", N, D, -1e4, 1e4, 10.0, 50.0, false,
      "first-order thermal coefficient c1 of the accelerometer bias"},
-    {"gnss", "sigma_scale", kGnssSigmaScale, "1", L, S, 0.01, 100.0, 1, 0.5, true,
+    {"gnss", "sigma_scale", kGnssSigmaScale, "1", L, S, 0.05, 20.0, 1, 1.0, true,
      "factor on the GNSS position and velocity standard deviations"},
-    {"gnss", "lever_arm_m", kLeverArm, "m", N, D, -50.0, 50.0, 0.1, 0.05, false,
+    {"gnss", "lever_arm_m", kLeverArm, "m", N, D, -50.0, 50.0, 0.1, 1.0, false,
      "GNSS antenna lever arm from the IMU, body axis AXIS"},
-    {"gnss", "time_offset_ms", kTimeOffset, "ms", N, D, -1000.0, 1000.0, 10.0, 5.0, true,
+    {"gnss", "time_offset_ms", kTimeOffset, "ms", N, D, -1000.0, 1000.0, 10.0, 100.0, true,
      "IMU-GNSS time offset: a fix stamped t was taken at IMU time t + offset"},
 };
 
@@ -125,7 +128,7 @@ std::vector<ParameterDef> AllParameterDefs() {
         d.lower = r.lower;
         d.upper = r.upper;
         d.typical = r.typical;
-        d.hold_sigma = r.hold_sigma;
+        d.prior_sigma = r.prior_sigma;
         d.axis = a;
         d.quantity = r.q * 4 + (mis ? j : 0);
         out.push_back(d);
@@ -205,6 +208,40 @@ void SetValue(const ParameterDef& p, double v, ReplayConfig* c) {
   }
 }
 
+double StatedSigma(const ParameterDef& p, const ReplayConfig& c) {
+  const int a = p.axis, q = p.quantity / 4, j = p.quantity % 4;
+  const auto& cal = c.calibration;
+  // "all": stated only when the three axes state one; then their mean.
+  auto read = [a](const Vec3& v, double unit) {
+    const double s = a != 3 ? v[a] : ((v.array() >= 0).all() ? v.mean() : -1.0);
+    return s >= 0 ? s / unit : -1.0;
+  };
+  auto mis = [](double s) { return s >= 0 ? s / kArcsecToRad : -1.0; };
+  switch (q) {
+    case kGyroTurnOn: return read(cal.gyro.bias_sigma, kDegPerHToRadPerS);
+    case kAccelTurnOn: return read(cal.accel.bias_sigma, kUgToMps2);
+    case kGyroSf: return read(cal.gyro.scale_factor_sigma, 1e-6);
+    case kAccelSf: return read(cal.accel.scale_factor_sigma, 1e-6);
+    case kGyroMis: return mis(cal.gyro.misalignment_sigma(a, j));
+    case kAccelMis: return mis(cal.accel.misalignment_sigma(a, j));
+    default: return -1.0;
+  }
+}
+
+void SetStatedSigma(const ParameterDef& p, double sigma, ReplayConfig* c) {
+  const int a = p.axis, q = p.quantity / 4, j = p.quantity % 4;
+  auto& cal = c->calibration;
+  switch (q) {
+    case kGyroTurnOn: Write(&cal.gyro.bias_sigma, a, sigma * kDegPerHToRadPerS); break;
+    case kAccelTurnOn: Write(&cal.accel.bias_sigma, a, sigma * kUgToMps2); break;
+    case kGyroSf: Write(&cal.gyro.scale_factor_sigma, a, sigma * 1e-6); break;
+    case kAccelSf: Write(&cal.accel.scale_factor_sigma, a, sigma * 1e-6); break;
+    case kGyroMis: cal.gyro.misalignment_sigma(a, j) = sigma * kArcsecToRad; break;
+    case kAccelMis: cal.accel.misalignment_sigma(a, j) = sigma * kArcsecToRad; break;
+    default: break;
+  }
+}
+
 double ToSolver(const Parameter& p, double value) {
   return p.def.transform == Transform::kLog ? std::log(value) : value / p.def.typical;
 }
@@ -238,8 +275,8 @@ Expected<std::vector<std::string>> ExpandParameterList(const std::string& list) 
     if (const size_t c = tok.find(':'); c != std::string::npos) {
       suffix = tok.substr(c);
       tok = tok.substr(0, c);
-      if (suffix != ":per_drive") {
-        return Error{ErrorCode::kBadUsage, "parameters", 0, tok + suffix, "unknown suffix (only :per_drive)"};
+      if (suffix != ":per_drive" && suffix != ":shared") {
+        return Error{ErrorCode::kBadUsage, "parameters", 0, tok + suffix, "unknown suffix (:per_drive or :shared)"};
       }
     }
     const size_t before = out.size();
@@ -256,10 +293,17 @@ Expected<std::vector<std::string>> ExpandParameterList(const std::string& list) 
       add_axes("gyro", "scale_factor_ppm", false);
       add_axes("accel", "scale_factor_ppm", false);
     } else if (tok == "misalignments") {
+      // A common rotation of both triads only turns the body frame (the
+      // alignment absorbs it): no drive determines it. The body frame is
+      // therefore fixed by the accelerometer triad (x along accel x, y in the
+      // accel x-y plane: K_accel upper triangle x_y, x_z, y_z = 0, the
+      // convention of Tedaldi et al. 2014 / imu_tk), and the group holds the
+      // nine misalignments that remain (docs/identification.md section 1).
       for (const char* s : {"gyro", "accel"}) {
         for (int i = 0; i < 3; ++i) {
           for (int j = 0; j < 3; ++j) {
-            if (i != j) out.push_back(std::string(s) + "." + kAxes[i] + ".misalignment_" + kAxes[j] + "_arcsec");
+            if (i == j || (std::string(s) == "accel" && j > i)) continue;
+            out.push_back(std::string(s) + "." + kAxes[i] + ".misalignment_" + kAxes[j] + "_arcsec");
           }
         }
       }
@@ -292,7 +336,8 @@ Expected<std::vector<std::string>> ExpandParameterList(const std::string& list) 
   return out;
 }
 
-Expected<std::vector<Parameter>> BindParameters(const std::vector<std::string>& names, const ReplayConfig& start) {
+Expected<std::vector<Parameter>> BindParameters(const std::vector<std::string>& names, const ReplayConfig& start,
+                                                int drives) {
   std::vector<Parameter> out;
   for (const std::string& n : names) {
     const size_t c = n.find(':');
@@ -300,7 +345,12 @@ Expected<std::vector<Parameter>> BindParameters(const std::vector<std::string>& 
     if (!d) return d.error();
     Parameter p;
     p.def = *d;
-    p.per_drive = c != std::string::npos;
+    const std::string suffix = c == std::string::npos ? "" : n.substr(c);
+    // Turn-on biases differ from run to run (and each is confounded with its
+    // run's initial Gauss-Markov state): one per drive unless ":shared".
+    const int q = p.def.quantity / 4;
+    const bool run_quantity = q == kGyroTurnOn || q == kAccelTurnOn;
+    p.per_drive = suffix == ":per_drive" || (suffix.empty() && run_quantity && drives > 1);
     p.factory = GetValue(p.def, start);
     if (!std::isfinite(p.factory) || (p.def.transform == Transform::kLog && !(p.factory > 0))) {
       return Error{ErrorCode::kBadUsage, "parameters", 0, p.def.name,
@@ -308,6 +358,15 @@ Expected<std::vector<Parameter>> BindParameters(const std::vector<std::string>& 
     }
     p.lower = std::min(p.def.lower, p.factory);
     p.upper = std::max(p.def.upper, p.factory);
+    // Every parameter has a proper prior around its factory value: the
+    // stated sigma of the factory calibration, else the default of its
+    // quantity (ApplyParameterOverrides and --priors may replace it).
+    if (const double s = StatedSigma(p.def, start); s > 0) {
+      p.prior = Prior{p.factory, s, "factory"};
+    } else {
+      const double s0 = p.def.transform == Transform::kLog ? p.def.prior_sigma * p.factory : p.def.prior_sigma;
+      p.prior = Prior{p.factory, s0, "default"};
+    }
     out.push_back(p);
   }
   return out;

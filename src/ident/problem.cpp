@@ -150,7 +150,7 @@ void Problem::Rebase(const Eigen::VectorXd& u) {
   for (size_t d = 0; d < drives_.size(); ++d) drives_[d].config = ConfigAt(u, static_cast<int>(d));
 }
 
-Evaluation Problem::Evaluate(const Eigen::VectorXd& u, bool with_slots) const {
+Evaluation Problem::Evaluate(const Eigen::VectorXd& u, bool with_slots, int only_drive) const {
   const auto t0 = std::chrono::steady_clock::now();
   Evaluation e;
   e.ok = true;
@@ -160,6 +160,10 @@ Evaluation Problem::Evaluate(const Eigen::VectorXd& u, bool with_slots) const {
   const bool logdet = options_.kind == ObjectiveKind::kInnovationLikelihood;
   const bool outage = options_.kind != ObjectiveKind::kInnovationLikelihood;
   for (size_t d = 0; d < drives_.size(); ++d) {
+    // A partial evaluation (only_drive >= 0) leaves the other drives' slots at
+    // 0: used by Jacobian() for per-drive coordinates, which cannot change
+    // them (their difference quotient is exactly 0 either way).
+    if (only_drive >= 0 && static_cast<int>(d) != only_drive) continue;
     replay::ReplayConfig cfg = ConfigAt(u, static_cast<int>(d));
     cfg.record_series = false;
     auto r = replay::Replay(*drives_[d].drive, cfg, drives_[d].reference);
@@ -222,11 +226,15 @@ Evaluation Problem::Evaluate(const Eigen::VectorXd& u, bool with_slots) const {
   return e;
 }
 
-std::vector<Evaluation> Problem::EvaluateMany(const std::vector<Eigen::VectorXd>& points, bool with_slots) const {
+std::vector<Evaluation> Problem::EvaluateMany(const std::vector<Eigen::VectorXd>& points, bool with_slots,
+                                              const std::vector<int>& only_drive) const {
   std::vector<Evaluation> out(points.size());
+  auto one = [&](size_t i) {
+    return Evaluate(points[i], with_slots, i < only_drive.size() ? only_drive[i] : -1);
+  };
   const int T = std::max(1, std::min<int>(options_.threads, static_cast<int>(points.size())));
   if (T == 1) {
-    for (size_t i = 0; i < points.size(); ++i) out[i] = Evaluate(points[i], with_slots);
+    for (size_t i = 0; i < points.size(); ++i) out[i] = one(i);
     return out;
   }
   // Static partition; each result depends only on its own point.
@@ -235,7 +243,7 @@ std::vector<Evaluation> Problem::EvaluateMany(const std::vector<Eigen::VectorXd>
   for (int w = 0; w < T; ++w) {
     workers.emplace_back([&, w] {
       for (size_t i = static_cast<size_t>(w); i < points.size(); i += static_cast<size_t>(T)) {
-        out[i] = Evaluate(points[i], with_slots);
+        out[i] = one(i);
       }
     });
   }
@@ -243,11 +251,19 @@ std::vector<Evaluation> Problem::EvaluateMany(const std::vector<Eigen::VectorXd>
   return out;
 }
 
+int Problem::SlotDrive(size_t k) const {
+  const int group = static_cast<int>(k / 2);
+  int d = 0;
+  while (d + 1 < static_cast<int>(gnss_offset_.size()) && gnss_offset_[d + 1] <= group) ++d;
+  return d;
+}
+
 Status Problem::Jacobian(const Eigen::VectorXd& u, double step, Eigen::MatrixXd* J, std::vector<Evaluation>* plus,
                          std::vector<Evaluation>* minus, Eigen::VectorXd* h_out) const {
   const int n = num_parameters();
   const Eigen::VectorXd lo = LowerBounds(), hi = UpperBounds();
   std::vector<Eigen::VectorXd> pts;
+  std::vector<int> only;
   pts.reserve(2 * static_cast<size_t>(n));
   Eigen::VectorXd h(n);
   for (int i = 0; i < n; ++i) {
@@ -259,9 +275,10 @@ Status Problem::Jacobian(const Eigen::VectorXd& u, double step, Eigen::MatrixXd*
     b[i] -= h[i];
     pts.push_back(a);
     pts.push_back(b);
+    only.insert(only.end(), 2, coords_[i].drive);  // a per-drive coordinate moves only its drive
   }
   const bool slots = plus != nullptr || minus != nullptr;
-  std::vector<Evaluation> ev = EvaluateMany(pts, slots);
+  std::vector<Evaluation> ev = EvaluateMany(pts, slots, only);
   J->resize(num_residuals_, n);
   for (int i = 0; i < n; ++i) {
     const Evaluation& a = ev[2 * i];
@@ -285,22 +302,45 @@ Status Problem::Jacobian(const Eigen::VectorXd& u, double step, Eigen::MatrixXd*
 }
 
 Eigen::MatrixXd LikelihoodFisherInformation(const Problem& p, const Evaluation& at, const std::vector<Evaluation>& plus,
-                                            const std::vector<Evaluation>& minus, const Eigen::VectorXd& h) {
+                                            const std::vector<Evaluation>& minus, const Eigen::VectorXd& h,
+                                            int hac_lag_epochs, Eigen::MatrixXd* score_covariance) {
   const int n = p.num_parameters();
   Eigen::MatrixXd I = Eigen::MatrixXd::Zero(n, n);
+  // Score of each GNSS epoch (position + velocity slot), for the sandwich.
+  Eigen::MatrixXd scores;
+  if (score_covariance != nullptr) scores = Eigen::MatrixXd::Zero(n, static_cast<Eigen::Index>(at.slots.size() / 2));
   std::vector<Vec3> dnu(n);
   std::vector<Mat3> SinvdS(n);
   for (size_t k = 0; k < at.slots.size(); ++k) {
     // Applied updates only: a rejected (capped) observation carries no information.
     if (!at.slots[k].present || at.slots[k].outcome == static_cast<int8_t>(filter::UpdateOutcome::kRejected)) continue;
+    // A per-drive coordinate of another drive cannot move this slot: its
+    // derivative is 0 (Jacobian() did not replay this drive for it).
+    const int slot_drive = p.SlotDrive(k);
+    auto moves = [&](int i) { return p.coordinates()[i].drive < 0 || p.coordinates()[i].drive == slot_drive; };
     bool all = true;
-    for (int i = 0; i < n && all; ++i) all = plus[i].slots[k].present && minus[i].slots[k].present;
+    for (int i = 0; i < n && all; ++i) all = !moves(i) || (plus[i].slots[k].present && minus[i].slots[k].present);
     if (!all) continue;  // slot gated differently at a perturbed point: left out
     const Eigen::LLT<Mat3> llt(at.slots[k].S);
     if (llt.info() != Eigen::Success) continue;
     for (int i = 0; i < n; ++i) {
+      if (!moves(i)) {
+        dnu[i].setZero();
+        SinvdS[i].setZero();
+        continue;
+      }
       dnu[i] = (plus[i].slots[k].nu - minus[i].slots[k].nu) / (2.0 * h[i]);
       SinvdS[i] = llt.solve(Mat3((plus[i].slots[k].S - minus[i].slots[k].S) / (2.0 * h[i])));
+    }
+    if (score_covariance != nullptr) {
+      // s_i = -d/du_i (nu' S^-1 nu + ln det S) / 2
+      //     = -dnu_i' S^-1 nu + nu' S^-1 dS_i S^-1 nu / 2 - tr(S^-1 dS_i) / 2.
+      const Vec3& nu = at.slots[k].nu;
+      const Vec3 Sinv_nu = llt.solve(nu);
+      for (int i = 0; i < n; ++i) {
+        scores(i, static_cast<Eigen::Index>(k / 2)) +=
+            -dnu[i].dot(Sinv_nu) + 0.5 * Sinv_nu.dot(SinvdS[i] * nu) - 0.5 * SinvdS[i].trace();
+      }
     }
     for (int i = 0; i < n; ++i) {
       const Vec3 Sinv_dnu_i = llt.solve(dnu[i]);
@@ -311,6 +351,27 @@ Eigen::MatrixXd LikelihoodFisherInformation(const Problem& p, const Evaluation& 
       }
     }
   }
+  if (score_covariance != nullptr) {
+    // Newey-West (Bartlett-weighted) covariance of the epoch scores within
+    // each drive: sum_e s_e s_e' + sum_{l=1..L} (1 - l/(L+1)) (s_e s_e+l' + s_e+l s_e').
+    // With the right model the innovations are white and it estimates the
+    // Fisher information; errors the model does not have (time-correlated
+    // residuals) make it larger, and the sandwich covariance then widens.
+    Eigen::MatrixXd B = Eigen::MatrixXd::Zero(n, n);
+    const Eigen::Index E = scores.cols();
+    const int L = std::max(0, hac_lag_epochs);
+    for (Eigen::Index e = 0; e < E; ++e) {
+      B.noalias() += scores.col(e) * scores.col(e).transpose();
+      const int d = p.SlotDrive(2 * static_cast<size_t>(e));
+      for (int l = 1; l <= L && e + l < E; ++l) {
+        if (p.SlotDrive(2 * static_cast<size_t>(e + l)) != d) break;
+        const double w = 1.0 - static_cast<double>(l) / static_cast<double>(L + 1);
+        const Eigen::MatrixXd c = w * scores.col(e) * scores.col(e + l).transpose();
+        B += c + c.transpose();
+      }
+    }
+    *score_covariance = B;
+  }
   for (int i = 0; i < n; ++i) {
     const Parameter& q = p.parameters()[p.coordinates()[i].parameter];
     if (q.prior) I(i, i) += 1.0 / std::pow(SolverSigmaOfPrior(q), 2);
@@ -320,66 +381,38 @@ Eigen::MatrixXd LikelihoodFisherInformation(const Problem& p, const Evaluation& 
 
 Eigen::MatrixXd GaussNewtonInformation(const Eigen::MatrixXd& J) { return J.transpose() * J; }
 
-Posterior MakePosterior(const Problem& p, const Eigen::VectorXd& u, const Eigen::MatrixXd& information, double rel_tol) {
+namespace {
+// Derived quantities of a posterior from its joint covariance: the covariance
+// of the written calibration, sigmas, gains, correlations.
+void FinishPosterior(const Problem& p, const Eigen::VectorXd& u, Posterior* out) {
+  Posterior& post = *out;
   const int n = p.num_parameters();
-  Posterior post;
-  post.information = 0.5 * (information + information.transpose());
-  // Symmetric eigen-decomposition after Jacobi scaling (parameters of very
-  // different magnitudes must not look rank deficient).
-  Eigen::VectorXd dscale(n);
-  for (int i = 0; i < n; ++i) dscale[i] = post.information(i, i) > 0 ? 1.0 / std::sqrt(post.information(i, i)) : 1.0;
-  const Eigen::MatrixXd A = dscale.asDiagonal() * post.information * dscale.asDiagonal();
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(A);
-  const Eigen::VectorXd ev = es.eigenvalues();
-  const double emax = std::max(ev.maxCoeff(), 0.0);
-  Eigen::VectorXd inv = Eigen::VectorXd::Zero(n);
-  post.rank = 0;
-  post.in_null_space.assign(n, false);
-  post.null_directions_u.resize(n, 0);  // n x 0 at full rank
-  double emin_kept = emax;
-  // A direction whose 1-sigma extent exceeds the bound box of a coordinate it
-  // moves is not determined by the data either, however large its eigenvalue
-  // is relative to rel_tol (e.g. a common rotation of both triads with a
-  // sigma of 1e5 arcsec): it joins the null space, so that it cannot inflate
-  // the sigma of the determined parameters it correlates with.
-  const Eigen::VectorXd box = p.UpperBounds() - p.LowerBounds();
-  auto beyond_box = [&](int k) {
-    if (!(ev[k] > 0)) return true;
-    const Eigen::VectorXd v = es.eigenvectors().col(k);
-    for (int i = 0; i < n; ++i) {
-      if (v[i] * v[i] > 0.1 && std::abs(dscale[i] * v[i]) / std::sqrt(ev[k]) > box[i]) return true;
-    }
-    return false;
-  };
-  for (int k = 0; k < n; ++k) {
-    const bool zero_diag = emax <= 0;
-    if (!zero_diag && ev[k] > rel_tol * emax && !beyond_box(k)) {
-      inv[k] = 1.0 / ev[k];
-      ++post.rank;
-      emin_kept = std::min(emin_kept, ev[k]);
-    } else {
-      post.null_directions_u.conservativeResize(n, post.null_directions_u.cols() + 1);
-      post.null_directions_u.col(post.null_directions_u.cols() - 1) = dscale.asDiagonal() * es.eigenvectors().col(k);
-      // Coordinates carrying most of a null-space vector are undetermined.
-      const Eigen::VectorXd v = es.eigenvectors().col(k);
-      for (int i = 0; i < n; ++i) {
-        if (v[i] * v[i] > 0.1) post.in_null_space[i] = true;
-      }
-    }
-  }
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  // Held coordinates are marginalized, not conditioned on: the covariance of
+  // the estimated ones is the joint one, so a held parameter's uncertainty
+  // (its prior, tightened by whatever the data say) is in the sigma of every
+  // parameter it correlates with. The written value of a held coordinate is
+  // its factory value, as uncertain as its prior.
+  post.covariance_u = post.joint_covariance_u;
   for (int i = 0; i < n; ++i) {
-    if (post.information(i, i) <= 0) post.in_null_space[i] = true;
+    if (!post.held[i] || !std::isfinite(post.prior_sigma_u[i])) continue;
+    post.covariance_u.row(i).setZero();
+    post.covariance_u.col(i).setZero();
+    post.covariance_u(i, i) = post.prior_sigma_u[i] * post.prior_sigma_u[i];
   }
-  post.null_scale = dscale;
-  post.condition_number = post.rank > 0 ? emax / emin_kept : std::numeric_limits<double>::infinity();
-  const Eigen::MatrixXd Ainv = es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose();
-  post.covariance_u = dscale.asDiagonal() * Ainv * dscale.asDiagonal();
   post.sigma.resize(n);
+  post.joint_sigma.resize(n);
+  post.information_gain.resize(n);
   post.correlation = Eigen::MatrixXd::Identity(n, n);
   for (int i = 0; i < n; ++i) {
-    const double su = post.in_null_space[i] ? std::numeric_limits<double>::infinity()
-                                            : std::sqrt(std::max(0.0, post.covariance_u(i, i)));
-    post.sigma[i] = su * ValuePerSolverUnit(p.parameters()[p.coordinates()[i].parameter], u[i]);
+    const double dv = ValuePerSolverUnit(p.parameters()[p.coordinates()[i].parameter], u[i]);
+    const double su = std::sqrt(std::max(0.0, post.covariance_u(i, i)));
+    const double sj = std::sqrt(std::max(0.0, post.joint_covariance_u(i, i)));
+    post.sigma[i] = post.determined[i] || post.held[i] ? su * dv : kInf;
+    post.joint_sigma[i] = post.determined[i] ? sj * dv : kInf;
+    // Gain: prior sigma over the joint posterior sigma (for a held
+    // coordinate: what the data would give it).
+    post.information_gain[i] = post.determined[i] && sj > 0 ? post.prior_sigma_u[i] / sj : 0.0;
   }
   for (int i = 0; i < n; ++i) {
     for (int j = 0; j < n; ++j) {
@@ -387,20 +420,82 @@ Posterior MakePosterior(const Problem& p, const Eigen::VectorXd& u, const Eigen:
       post.correlation(i, j) = (i == j) ? 1.0 : (d > 0 ? post.covariance_u(i, j) / d : 0.0);
     }
   }
+}
+}  // namespace
+
+Posterior MakePosterior(const Problem& p, const Eigen::VectorXd& u, const Eigen::MatrixXd& information,
+                        const std::vector<bool>& held, double rel_tol, const Eigen::MatrixXd* score_covariance) {
+  const int n = p.num_parameters();
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  Posterior post;
+  post.information = 0.5 * (information + information.transpose());
+  post.held = held;
+  post.held.resize(n, false);
+  post.prior_sigma_u = Eigen::VectorXd::Constant(n, kInf);
+  for (int i = 0; i < n; ++i) {
+    const Parameter& q = p.parameters()[p.coordinates()[i].parameter];
+    if (q.prior) post.prior_sigma_u[i] = SolverSigmaOfPrior(q);
+  }
+  // Joint posterior (Laplace): inverse of data + prior information, after
+  // Jacobi scaling so that parameters of very different magnitudes do not
+  // look singular. With a proper prior on every coordinate it is positive
+  // definite; only a coordinate without a prior can sit in a numerically
+  // singular direction (then its sigma is +inf, never a number).
+  Eigen::VectorXd dscale(n);
+  for (int i = 0; i < n; ++i) dscale[i] = post.information(i, i) > 0 ? 1.0 / std::sqrt(post.information(i, i)) : 1.0;
+  const Eigen::MatrixXd B = dscale.asDiagonal() * post.information * dscale.asDiagonal();
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(B);
+  const Eigen::VectorXd ev = es.eigenvalues();
+  const double emax = std::max(ev.maxCoeff(), 0.0);
+  Eigen::VectorXd inv = Eigen::VectorXd::Zero(n);
+  post.rank = 0;
+  post.determined.assign(n, true);
+  double emin_kept = emax;
+  for (int k = 0; k < n; ++k) {
+    if (emax > 0 && ev[k] > rel_tol * emax) {
+      inv[k] = 1.0 / ev[k];
+      ++post.rank;
+      emin_kept = std::min(emin_kept, ev[k]);
+    } else {
+      for (int i = 0; i < n; ++i) {
+        if (es.eigenvectors()(i, k) * es.eigenvectors()(i, k) > 1e-6) post.determined[i] = false;
+      }
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    if (post.information(i, i) <= 0) post.determined[i] = false;
+  }
+  post.condition_number = post.rank > 0 ? emax / emin_kept : kInf;
+  post.joint_covariance_u =
+      dscale.asDiagonal() * (es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose()) * dscale.asDiagonal();
+  if (score_covariance != nullptr && score_covariance->rows() == n) {
+    // Sandwich (Huber 1967; White 1982), with the prior's own score variance:
+    //   C = (A + P^-1)^-1 (B + P^-1) (A + P^-1)^-1,
+    // A the expected Fisher information, B the observed covariance of the
+    // scores. It equals the Laplace covariance when B = A and is honest when
+    // the model is not (Freedman 2006). The larger of the two is kept per
+    // coordinate, so that sampling noise in B never makes a sigma smaller.
+    Eigen::MatrixXd Bp = *score_covariance;
+    for (int i = 0; i < n; ++i) {
+      if (std::isfinite(post.prior_sigma_u[i])) Bp(i, i) += 1.0 / (post.prior_sigma_u[i] * post.prior_sigma_u[i]);
+    }
+    const Eigen::MatrixXd Cs = post.joint_covariance_u * (0.5 * (Bp + Bp.transpose())) * post.joint_covariance_u;
+    post.model_error_factor = Eigen::VectorXd::Ones(n);
+    Eigen::VectorXd scale = Eigen::VectorXd::Ones(n);
+    for (int i = 0; i < n; ++i) {
+      const double cf = post.joint_covariance_u(i, i);
+      if (cf > 0 && Cs(i, i) > cf) scale[i] = std::sqrt(Cs(i, i) / cf);
+      post.model_error_factor[i] = cf > 0 ? std::sqrt(std::max(0.0, Cs(i, i)) / cf) : 1.0;
+    }
+    // Widen the Laplace covariance by the per-coordinate factors (a congruence
+    // with a diagonal matrix keeps it positive semi-definite and keeps the
+    // Laplace correlations).
+    post.joint_covariance_u = scale.asDiagonal() * post.joint_covariance_u * scale.asDiagonal();
+  }
+
+  FinishPosterior(p, u, &post);
   return post;
 }
 
-Eigen::VectorXd RemoveUndetermined(const Problem& p, const Posterior& post, const Eigen::VectorXd& u,
-                                   const Eigen::VectorXd& u_ref) {
-  if (post.null_directions_u.cols() == 0) return u;
-  const Eigen::VectorXd inv_scale = post.null_scale.cwiseInverse();
-  Eigen::VectorXd y = inv_scale.cwiseProduct(u - u_ref);  // scaled coordinates
-  for (Eigen::Index k = 0; k < post.null_directions_u.cols(); ++k) {
-    const Eigen::VectorXd v = inv_scale.cwiseProduct(post.null_directions_u.col(k));  // unit eigenvector
-    y -= v * v.dot(y);
-  }
-  Eigen::VectorXd out = u_ref + post.null_scale.cwiseProduct(y);
-  return out.cwiseMax(p.LowerBounds()).cwiseMin(p.UpperBounds());
-}
 
 }  // namespace sinsid::ident

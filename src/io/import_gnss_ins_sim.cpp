@@ -5,6 +5,8 @@
 //   GNSS: gps_time.csv [s], gps-0.csv [lat deg, lon deg, alt m, vN vE vD m/s],
 //         gps_visibility.csv [1/0]; epochs with visibility 0 are outages whose
 //         fixes are still written: they are dropped here.
+// The IMU samples become increments over [t_k, t_k+1] stamped t_k+1 (the
+// simulator's forward integration; see the comment at the conversion).
 #include <algorithm>
 #include <cmath>
 #include <initializer_list>
@@ -203,6 +205,35 @@ Status ParseGnssInsSim(const GnssInsSimTexts& in, const LoadOptions& opt, Drive*
     imu.records.push_back(r);
   }
   if (imu.records.empty()) return BadInput(tt.file, 0, "", "no valid IMU records");
+  // gnss-ins-sim integrates its trajectory forward (pathgen.py: the state at
+  // t_k+1 is the state at t_k plus rate_k dt, over-sample ratio 1): sample k is
+  // the constant rate over [t_k, t_k+1]. Stored as that interval's increments,
+  // stamped at its end, no integration rule can shift it: read as
+  // instantaneous samples and integrated by the trapezoid over [t_k-1, t_k],
+  // the IMU ran half a sample late (-5.5 +- 0.5 ms identified as a GNSS time
+  // offset on the 100 Hz flights). A single record stays a rate sample.
+  double half_dt_s = 0.0;  // half the IMU interval (for the GNSS positions below)
+  if (imu.records.size() >= 2) {
+    half_dt_s = 0.5 * NsToS(imu.records[1].t_ns - imu.records[0].t_ns);
+    imu.gyro_signal = GyroSignal::kAngleIncrement_rad;
+    imu.accel_signal = AccelSignal::kVelocityIncrement_mps;
+    const size_t n = imu.records.size();
+    for (size_t i = 0; i < n; ++i) {
+      const TimeNs dt_ns = i + 1 < n ? imu.records[i + 1].t_ns - imu.records[i].t_ns
+                                     : imu.records[i].t_ns - imu.records[i - 1].t_ns;
+      const double dt_s = NsToS(dt_ns);
+      ImuRecord& r = imu.records[i];
+      const Vec3 dth(r.gyro[0] * dt_s, r.gyro[1] * dt_s, r.gyro[2] * dt_s);
+      const Vec3 dv_b(r.accel[0] * dt_s, r.accel[1] * dt_s, r.accel[2] * dt_s);
+      for (int k = 0; k < 3; ++k) {
+        r.gyro[k] = dth[k];
+        r.accel[k] = dv_b[k];
+      }
+    }
+    const TimeNs t_end = 2 * imu.records[n - 1].t_ns - imu.records[n - 2].t_ns;
+    for (size_t i = 0; i + 1 < n; ++i) imu.records[i].t_ns = imu.records[i + 1].t_ns;
+    imu.records[n - 1].t_ns = t_end;
+  }
 
   Vec3 sp_ned = Vec3::Constant(-1.0), sv_ned = Vec3::Constant(-1.0);
   bool have_sigma = false;
@@ -210,6 +241,13 @@ Status ParseGnssInsSim(const GnssInsSimTexts& in, const LoadOptions& opt, Drive*
     if (Status s = ReadSigmas(*in.meta_json, path("truth/meta.json"), &sp_ned, &sv_ned, &have_sigma); !s) return s;
   }
   if (!have_sigma) report->notes.push_back("gnss-ins-sim: no truth/meta.json gps_err: GNSS sigmas unknown (-1)");
+  // The simulator integrates position forward too, p_k+1 = p_k + v_k dt,
+  // while its velocity follows the IMU exactly (v_k+1 = v_k + a_k dt). Against
+  // the trapezoidal position of an INS fed those increments its positions lag
+  // by (v_k - v_0) dt / 2: 0.3 m along track at 60 m/s and 100 Hz. The fixes
+  // are moved forward by that (WGS-84 radii; v_0 is the first epoch's velocity).
+  Vec3 v0_ned = Vec3::Zero();
+  if (gp.rows() > 0 && gp.cols >= 6) v0_ned = Vec3(gp.v[3], gp.v[4], gp.v[5]);
   GnssEpochChecker gc(opt);
   for (size_t i = 0; i < gt.rows(); ++i) {
     Status s;
@@ -231,6 +269,15 @@ Status ParseGnssInsSim(const GnssInsSimTexts& in, const LoadOptions& opt, Drive*
       g.h_m = x[2];
       g.has_velocity = true;
       g.v_enu_mps = Vec3(x[4], x[3], -x[5]);  // NED -> ENU
+      if (half_dt_s > 0 && std::isfinite(x[3] + x[4] + x[5])) {
+        constexpr double kA = 6378137.0, kE2 = 6.69437999014e-3;  // WGS-84
+        const double s2 = std::sin(g.lat_rad) * std::sin(g.lat_rad), w = std::sqrt(1.0 - kE2 * s2);
+        const double R_N = kA / w, R_M = kA * (1.0 - kE2) / (w * w * w);
+        const Vec3 d_ned = (Vec3(x[3], x[4], x[5]) - v0_ned) * half_dt_s;
+        g.lat_rad += d_ned.x() / (R_M + g.h_m);
+        g.lon_rad += d_ned.y() / ((R_N + g.h_m) * std::cos(g.lat_rad));
+        g.h_m -= d_ned.z();
+      }
       g.sigma_pos_enu_m = Vec3(sp_ned.y(), sp_ned.x(), sp_ned.z());
       g.sigma_vel_enu_mps = Vec3(sv_ned.y(), sv_ned.x(), sv_ned.z());
       g.fix = GnssFix::kSimulated;

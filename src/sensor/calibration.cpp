@@ -1,6 +1,7 @@
 #include "sinsid/sensor/calibration.hpp"
 
 #include <cmath>
+#include <tuple>
 
 namespace sinsid::sensor {
 namespace {
@@ -69,6 +70,23 @@ nlohmann::json ToJson(const TriadCalibration& c, TriadKind kind) {
   for (const Vec3& v : c.scale_thermal) st.push_back({v.x() * 1e6, v.y() * 1e6, v.z() * 1e6});
   j[std::string(BiasKey(kind)) + "_thermal_per_degC_k"] = bt;
   j["scale_factor_ppm_thermal_per_degC_k"] = st;
+  // Stated uncertainties, only where stated (an element < 0 is written as null).
+  auto sig3 = [](const Vec3& v, double unit) {
+    nlohmann::json a = nlohmann::json::array();
+    for (int i = 0; i < 3; ++i) a.push_back(v[i] >= 0 ? nlohmann::json(v[i] / unit) : nlohmann::json(nullptr));
+    return a;
+  };
+  if ((c.bias_sigma.array() >= 0).any()) j[std::string(BiasKey(kind)) + "_sigma"] = sig3(c.bias_sigma, bu);
+  if ((c.scale_factor_sigma.array() >= 0).any()) j["scale_factor_ppm_sigma"] = sig3(c.scale_factor_sigma, 1e-6);
+  nlohmann::json ms = nlohmann::json::object();
+  for (int i = 0; i < 3; ++i) {
+    for (int k = 0; k < 3; ++k) {
+      if (i != k && c.misalignment_sigma(i, k) >= 0) {
+        ms[std::string(kAx[i]) + "_" + kAx[k] + "_arcsec"] = c.misalignment_sigma(i, k) / kArcsecToRad;
+      }
+    }
+  }
+  if (!ms.empty()) j["misalignment_arcsec_sigma"] = ms;
   return j;
 }
 
@@ -84,7 +102,8 @@ Expected<TriadCalibration> TriadFromJson(const nlohmann::json& j, TriadKind kind
   const std::string bt_key = bias_key + "_thermal_per_degC_k";
   for (const auto& [key, val] : j.items()) {
     if (key != bias_key && key != "scale_factor_ppm" && key != "misalignment_arcsec" &&
-        key != "reference_temperature_degC" && key != bt_key && key != "scale_factor_ppm_thermal_per_degC_k") {
+        key != "reference_temperature_degC" && key != bt_key && key != "scale_factor_ppm_thermal_per_degC_k" &&
+        key != bias_key + "_sigma" && key != "scale_factor_ppm_sigma" && key != "misalignment_arcsec_sigma") {
       return BadInput(where, 0, key, "unknown key");
     }
   }
@@ -109,6 +128,36 @@ Expected<TriadCalibration> TriadFromJson(const nlohmann::json& j, TriadKind kind
       if (row < 0) return BadInput(where, 0, "misalignment_arcsec." + key, "unknown key (expected e.g. x_y_arcsec)");
       if (!val.is_number()) return BadInput(where, 0, "misalignment_arcsec." + key, "expected a number");
       c.misalignment(row, col) = val.get<double>() * kArcsecToRad;
+    }
+  }
+  // Stated 1-sigma uncertainties: [x, y, z] (null = not stated), must be >= 0.
+  for (const auto& [key, unit, out] : {std::tuple<std::string, double, Vec3*>{bias_key + "_sigma", bu, &c.bias_sigma},
+                                       std::tuple<std::string, double, Vec3*>{"scale_factor_ppm_sigma", 1e-6,
+                                                                              &c.scale_factor_sigma}}) {
+    if (!j.contains(key)) continue;
+    const auto& v = j.at(key);
+    if (!v.is_array() || v.size() != 3) return BadInput(where, 0, key, "expected an array of 3 numbers (or null)");
+    for (int i = 0; i < 3; ++i) {
+      if (v[i].is_null()) continue;
+      if (!v[i].is_number() || !std::isfinite(v[i].get<double>()) || v[i].get<double>() < 0) {
+        return BadInput(where, 0, key, "expected a finite sigma >= 0 (or null)");
+      }
+      (*out)[i] = v[i].get<double>() * unit;
+    }
+  }
+  if (j.contains("misalignment_arcsec_sigma")) {
+    const auto& m = j.at("misalignment_arcsec_sigma");
+    if (!m.is_object()) return BadInput(where, 0, "misalignment_arcsec_sigma", "expected an object of i_j_arcsec keys");
+    for (const auto& [key, val] : m.items()) {
+      int row = -1, col = -1;
+      for (int i = 0; i < 3; ++i)
+        for (int k = 0; k < 3; ++k)
+          if (i != k && key == std::string(kAx[i]) + "_" + kAx[k] + "_arcsec") row = i, col = k;
+      if (row < 0) return BadInput(where, 0, "misalignment_arcsec_sigma." + key, "unknown key (expected e.g. x_y_arcsec)");
+      if (!val.is_number() || !(val.get<double>() >= 0)) {
+        return BadInput(where, 0, "misalignment_arcsec_sigma." + key, "expected a sigma >= 0");
+      }
+      c.misalignment_sigma(row, col) = val.get<double>() * kArcsecToRad;
     }
   }
   if (j.contains("reference_temperature_degC")) {

@@ -9,3 +9,10 @@ endif()
 sinsid_add_test(test_identify_validation SOURCES test_identify_validation.cpp LIBS sinsid_solvers sinsid_sim LABELS validation)
 sinsid_add_test(test_identify_efficiency SOURCES test_identify_efficiency.cpp LIBS sinsid_solvers sinsid_sim LABELS validation)
 sinsid_add_test(test_identify_precision SOURCES test_identify_precision.cpp LIBS sinsid_solvers sinsid_sim LABELS validation)
+if(SINSID_PYTHON3_IDENT)
+  # Independent data (../shared/datasets): skipped when absent; Release only
+  # (label validation), about 2 min on 2 cores.
+  add_test(NAME identify_flights COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/identify_flights.sh
+           $<TARGET_FILE:sinsid> ${SINSID_SHARED_DATASETS} ${PROJECT_BINARY_DIR}/test_scratch/identify_flights)
+  set_tests_properties(identify_flights PROPERTIES LABELS "data;validation" SKIP_RETURN_CODE 77 TIMEOUT 900)
+endif()

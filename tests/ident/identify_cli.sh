@@ -20,9 +20,16 @@ jsonschema.validate(qa, qa_s)
 jsonschema.validate(cal, cal_s)
 jsonschema.validate(cal, json.load(open(sd + "/replay-config.schema.json")))  # a replay config
 assert [p["name"] for p in qa["parameters"]] == ["gnss.all.sigma_scale", "gyro.z.scale_factor_ppm"], qa["parameters"]
-assert len(qa["inputs"]) == 1 and qa["solver"]["stages"][0]["solver"] == "nlopt"
-und = qa["posterior"]["undetermined"]  # rank is full here: no direction, one scale per parameter
-assert len(und["scale"]) == 2 and all(s > 0 for s in und["scale"]) and len(und["directions"]) == 2 - qa["posterior"]["rank"], und
+stages = [(s["stage"], s["solver"]) for s in qa["solver"]["stages"]]
+assert len(qa["inputs"]) == 1 and stages[:3] == [("deterministic", "ceres"), ("stochastic", "nlopt"), ("joint", "ceres")], stages
+# Every parameter has a prior and an information gain; an updated one's sigma
+# is stated next to its value in the calibration (the next run's prior).
+for p in qa["parameters"]:
+    assert p["prior"]["sigma"] > 0 and p["information_gain"] is not None, p
+    assert p["updated"] == (p["information_gain"] >= qa["posterior"]["min_information_gain"] and not p["at_bound"]), p
+sf = [p for p in qa["parameters"] if p["name"] == "gyro.z.scale_factor_ppm"][0]
+if sf["updated"]:
+    assert abs(cal["calibration"]["gyro"]["scale_factor_ppm_sigma"][2] - sf["sigma"]) < 1e-9 * sf["sigma"], cal["calibration"]["gyro"]
 # Every parameter name the tool knows is documented by the schema's pattern.
 pat = re.compile(qa_s["$defs"]["parameter"]["properties"]["name"]["pattern"])
 listed = [l.split()[0] for l in open(names) if l.strip()]

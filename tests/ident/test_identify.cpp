@@ -95,30 +95,80 @@ TEST(IdentProblem, CentralDifferencesAgreeWithForwardDifferences) {
   EXPECT_LT((fwd - J.col(0)).norm(), 0.05 * J.col(0).norm());
 }
 
-// Rank deficiency: only the sum of two coordinates is observed (information
-// [[1, 1], [1, 1]] / s^2). The posterior flags both as not observable, and
-// the minimum-norm update keeps the difference at the reference: from
-// u_ref + (a, b) it returns u_ref + ((a + b) / 2, (a + b) / 2).
-TEST(IdentProblem, UndeterminedDirectionStaysAtTheReference) {
+// Without priors, only the sum of two coordinates is observed (information
+// [[4, 4], [4, 4]]): both lie in the singular direction and get +inf, never
+// a number. With the default priors (BindParameters: 1000 ppm, i.e. 10 solver
+// units) the same data give the Laplace posterior (data + prior)^-1.
+TEST(IdentProblem, PosteriorIsTheInverseOfDataPlusPriorInformation) {
   replay::ReplayConfig c = test::ConfigFor();
   Problem p = Make({"gyro.x.scale_factor_ppm", "gyro.y.scale_factor_ppm"}, ObjectiveKind::kResidualLeastSquares, c);
-  const Eigen::VectorXd u_ref = p.StartPoint();
-  Eigen::MatrixXd info(2, 2);
-  info << 4.0, 4.0, 4.0, 4.0;
-  const Eigen::VectorXd u = u_ref + Eigen::Vector2d(0.3, -0.1);
+  ASSERT_TRUE(p.parameters()[0].prior.has_value());
+  EXPECT_EQ(p.parameters()[0].prior->source, "default");
+  EXPECT_DOUBLE_EQ(p.parameters()[0].prior->sigma, 1000.0);
+  const Eigen::VectorXd u = p.StartPoint();
+  Eigen::MatrixXd data(2, 2);
+  data << 4.0, 4.0, 4.0, 4.0;
+  const Posterior singular = MakePosterior(p, u, data);
+  EXPECT_EQ(singular.rank, 1);
+  EXPECT_FALSE(singular.determined[0]);
+  EXPECT_TRUE(std::isinf(singular.sigma[0]));
+  const Eigen::MatrixXd info = data + Eigen::MatrixXd::Identity(2, 2) * 1e-2;  // 1 / 10^2 per coordinate
   const Posterior post = MakePosterior(p, u, info);
-  EXPECT_EQ(post.rank, 1);
-  EXPECT_TRUE(post.in_null_space[0]);
-  EXPECT_TRUE(post.in_null_space[1]);
-  ASSERT_EQ(post.null_directions_u.cols(), 1);
-  const Eigen::VectorXd m = RemoveUndetermined(p, post, u, u_ref);
-  EXPECT_NEAR(m[0] - u_ref[0], 0.1, 1e-12);
-  EXPECT_NEAR(m[1] - u_ref[1], 0.1, 1e-12);
-  // Full rank: nothing is removed.
-  info(0, 1) = info(1, 0) = 1.0;
-  const Posterior full = MakePosterior(p, u, info);
-  EXPECT_EQ(full.rank, 2);
-  EXPECT_EQ(RemoveUndetermined(p, full, u, u_ref), u);
+  EXPECT_EQ(post.rank, 2);
+  const Eigen::MatrixXd C = info.inverse();
+  EXPECT_NEAR(post.sigma[0], std::sqrt(C(0, 0)) * 100.0, 1e-9);  // typical 100 ppm per solver unit
+  EXPECT_NEAR(post.correlation(0, 1), C(0, 1) / C(0, 0), 1e-12);
+  EXPECT_NEAR(post.information_gain[0], 10.0 / std::sqrt(C(0, 0)), 1e-9);
+}
+
+// Held coordinate H, estimated F: H is marginalized, not conditioned on.
+// The estimate's sigma is the joint one, sqrt((A^-1)_FF), larger than the
+// conditional 1/sqrt(A_FF) that treating H as exact would give; the written
+// H (its factory value) is as uncertain as its prior.
+TEST(IdentProblem, HeldParametersAreMarginalizedNotConditionedOn) {
+  replay::ReplayConfig c = test::ConfigFor();
+  Problem p = Make({"gyro.x.scale_factor_ppm", "gyro.y.scale_factor_ppm"}, ObjectiveKind::kResidualLeastSquares, c);
+  const Eigen::VectorXd u = p.StartPoint();
+  Eigen::MatrixXd info(2, 2);
+  info << 9.0 + 1e-2, 2.0, 2.0, 1.0 + 1e-2;
+  const Posterior post = MakePosterior(p, u, info, {false, true});
+  const Eigen::MatrixXd C = info.inverse();
+  EXPECT_NEAR(post.sigma[0], std::sqrt(C(0, 0)) * 100.0, 1e-9);  // typical 100 ppm per solver unit
+  EXPECT_GT(post.sigma[0], 1.3 * 100.0 / std::sqrt(info(0, 0)));  // 44.5 vs 33.3
+  EXPECT_NEAR(post.sigma[1], 1000.0, 1e-9);  // the prior
+  EXPECT_NEAR(post.joint_sigma[1], std::sqrt(C(1, 1)) * 100.0, 1e-9);
+  EXPECT_EQ(post.covariance_u(0, 1), 0.0);
+  // The held coordinate's gain is the joint posterior's (what the data would give it).
+  EXPECT_NEAR(post.information_gain[1], 10.0 / std::sqrt(C(1, 1)), 1e-9);
+}
+
+// The sandwich's score covariance: at the true parameter of a correctly
+// specified drive the epoch scores are uncorrelated with covariance equal to
+// the Fisher information, so B ~ A (and the sandwich changes no sigma by more
+// than its sampling noise); a 30 % wrong GNSS noise model makes B != A.
+TEST(IdentProblem, ScoreCovarianceMatchesTheFisherInformationWhenTheModelIsRight) {
+  auto ratio = [](double gnss_sigma_truth_factor) {
+    replay::ReplayConfig c = test::ConfigFor();
+    c.calibration.gyro.scale_factor.z() = kTrueGyroZScalePpm * 1e-6;  // the truth
+    c.filter.gnss.sigma_scale = gnss_sigma_truth_factor;
+    Problem p = Make({"gyro.z.scale_factor_ppm"}, ObjectiveKind::kInnovationLikelihood, c);
+    const Eigen::VectorXd u = p.StartPoint();
+    const Evaluation at = p.Evaluate(u, true);
+    p.FreezeGate(at);
+    std::vector<Evaluation> plus, minus;
+    Eigen::MatrixXd J, B;
+    Eigen::VectorXd h;
+    EXPECT_TRUE(p.Jacobian(u, 1e-2, &J, &plus, &minus, &h).ok());
+    const Eigen::MatrixXd A = LikelihoodFisherInformation(p, at, plus, minus, h, 10, &B);
+    const double prior = 1.0 / std::pow(p.parameters()[0].prior->sigma / 100.0, 2);
+    return B(0, 0) / (A(0, 0) - prior);
+  };
+  const double right = ratio(1.0);
+  EXPECT_GT(right, 0.6);
+  EXPECT_LT(right, 1.6);
+  // GNSS sigmas stated 2x too large: the innovations are smaller than S says,
+  // and the observed score variance falls well below the Fisher information.
+  EXPECT_LT(ratio(2.0), 0.6 * right);
 }
 
 TEST(IdentProblem, FisherInformationMatchesGaussNewtonForADeterministicParameter) {
@@ -246,7 +296,7 @@ TEST(IdentSolvers, NloptStochasticSolvesAreRepeatableWhenRunConcurrently) {
   EXPECT_EQ(std::memcmp(alone.data(), b.data(), sizeof(double)), 0) << alone[0] << " vs " << b[0];
 }
 
-solvers::IdentifyResult RunWorkflow(int threads, const std::vector<std::string>& names, int max_rounds = 2,
+solvers::IdentifyResult RunWorkflow(int threads, const std::vector<std::string>& names, int max_rounds = 1,
                                     int nlopt_evaluations = 25) {
   replay::ReplayConfig c = test::ConfigFor();
   c.filter.gnss.sigma_scale = 2.0;
@@ -267,34 +317,75 @@ solvers::IdentifyResult RunWorkflow(int threads, const std::vector<std::string>&
 }
 
 TEST(IdentWorkflow, AutoWorkflowUpdatesObservableAndHoldsUnobservableParameters) {
-  // Constant temperature: the thermal coefficient has no information at all.
+  // Constant temperature: the thermal coefficient has no information at all,
+  // so its posterior is its prior (gain 1) and it is held.
   const auto r = RunWorkflow(2, {"gnss.all.sigma_scale", "gyro.z.scale_factor_ppm", "accel.x.bias_thermal_ug_per_degC"});
   ASSERT_EQ(r.parameters.size(), 3u);
   EXPECT_TRUE(r.parameters[0].updated) << r.parameters[0].reason;
   EXPECT_TRUE(r.parameters[1].updated) << r.parameters[1].reason;
   EXPECT_LT(std::abs(r.parameters[1].estimate - kTrueGyroZScalePpm), 3 * r.parameters[1].sigma + 20);
+  EXPECT_GT(r.parameters[1].information_gain, 2.0);
   EXPECT_FALSE(r.parameters[2].updated);
   EXPECT_EQ(r.parameters[2].value, r.parameters[2].factory);
-  EXPECT_NE(r.parameters[2].reason.find("not observable"), std::string::npos) << r.parameters[2].reason;
-  EXPECT_EQ(r.rank, 2);
-  // The QA record's undetermined direction is the thermal coefficient, and
-  // the estimates have no component along it (minimum-norm update).
-  ASSERT_EQ(r.undetermined_directions.rows(), 3);
-  ASSERT_EQ(r.undetermined_directions.cols(), 1);
-  EXPECT_NEAR(r.undetermined_directions.col(0).norm(), 1.0, 1e-12);
-  EXPECT_GT(std::abs(r.undetermined_directions(2, 0)), 0.9);
-  double along = 0;
-  for (int i = 0; i < 3; ++i) {
-    ASSERT_GT(r.undetermined_scale[i], 0) << i;
-    along += r.undetermined_directions(i, 0) * (r.parameters[i].estimate - r.parameters[i].factory) / r.undetermined_scale[i];
-  }
-  EXPECT_NEAR(along, 0.0, 1e-9);
-  ASSERT_EQ(r.stages.size() % 2, 0u);
-  EXPECT_EQ(r.stages[0].solve.solver, "nlopt");
-  EXPECT_EQ(r.stages[1].solve.solver, "ceres");
-  // The field config carries the estimate; the likelihood improved.
+  EXPECT_NE(r.parameters[2].reason.find("information gain"), std::string::npos) << r.parameters[2].reason;
+  EXPECT_NEAR(r.parameters[2].information_gain, 1.0, 0.01);
+  EXPECT_DOUBLE_EQ(r.parameters[2].sigma, r.parameters[2].prior_sigma);  // written at factory: the prior's sigma
+  EXPECT_EQ(r.rank, 3);  // a proper prior on every parameter: no rank deficiency
+  // Deterministic stage, stochastic stage, joint stage; the posterior again at
+  // the written calibration after the thermal coefficient was held.
+  ASSERT_EQ(r.stages.size(), 3u);
+  EXPECT_EQ(r.stages[0].stage, "deterministic");
+  EXPECT_EQ(r.stages[0].solve.solver, "ceres");
+  EXPECT_EQ(r.stages[1].solve.solver, "nlopt");
+  EXPECT_EQ(r.stages[2].stage, "joint");
+  EXPECT_EQ(r.stages[2].parameters.size(), 3u);
+  EXPECT_EQ(r.hold_passes, 2);
+  // The field config carries the estimate with its sigma; the likelihood improved.
   EXPECT_NEAR(r.configs[0].calibration.gyro.scale_factor.z() * 1e6, r.parameters[1].value, 1e-9);
+  EXPECT_NEAR(r.unit_config.calibration.gyro.scale_factor_sigma.z() * 1e6, r.parameters[1].sigma, 1e-9);
   EXPECT_LT(r.after[0].innovation_objective, r.before[0].innovation_objective);
+}
+
+// One model, one posterior (issue 12, item 1): with a parameter held, the
+// sigmas in the result are those of a fresh posterior computed at the written
+// calibration (held parameters at their factory values, marginalized), not at
+// the joint optimum where the held one had moved.
+TEST(IdentWorkflow, ReportedSigmasAreThoseOfAFreshPosteriorAtTheWrittenCalibration) {
+  const std::vector<std::string> names = {"gnss.all.sigma_scale", "gyro.z.scale_factor_ppm", "gyro.z.turn_on_bias_deg_per_h"};
+  replay::ReplayConfig c = test::ConfigFor();
+  c.filter.gnss.sigma_scale = 2.0;
+  auto p = BindParameters(names, c);
+  ASSERT_TRUE(p.ok());
+  // A tight prior on the turn-on bias: the data cannot halve it, so it is
+  // held; it correlates with the scale factor through the turns.
+  (*p)[2].prior = Prior{0.0, 0.02, "config"};
+  solvers::IdentifyOptions o;
+  o.nlopt.max_evaluations = 12;
+  o.ceres.max_iterations = 4;
+  auto r = solvers::Identify({Case(c)}, {}, *p, o);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  ASSERT_TRUE(r->parameters[1].updated) << r->parameters[1].reason;
+  ASSERT_FALSE(r->parameters[2].updated);
+  EXPECT_EQ(r->parameters[2].value, 0.0);
+  // Fresh: the same parameters and priors on the written config.
+  auto fresh = Problem::Create({Case(r->configs[0])}, *p, o.objective_options);
+  ASSERT_TRUE(fresh.ok());
+  const Eigen::VectorXd u = fresh->StartPoint();
+  const Evaluation at = fresh->Evaluate(u, true);
+  ASSERT_TRUE(at.ok) << at.error;
+  fresh->FreezeGate(at);
+  Eigen::MatrixXd J;
+  std::vector<Evaluation> plus, minus;
+  Eigen::VectorXd h;
+  ASSERT_TRUE(fresh->Jacobian(u, o.posterior_step, &J, &plus, &minus, &h).ok());
+  const Posterior post =
+      MakePosterior(*fresh, u, LikelihoodFisherInformation(*fresh, at, plus, minus, h), {false, false, true});
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(r->parameters[i].sigma, post.sigma[i], 1e-6 * post.sigma[i]) << r->parameters[i].name;
+    EXPECT_NEAR(r->parameters[i].information_gain, post.information_gain[i], 1e-6 * post.information_gain[i]);
+  }
+  // The written bias is as uncertain as its prior.
+  EXPECT_NEAR(r->parameters[2].sigma, 0.02, 1e-12);
 }
 
 TEST(IdentWorkflow, OutputsAreBitwiseIdenticalAcrossThreadCounts) {

@@ -33,10 +33,10 @@ TEST(IdentifyValidation, PosteriorSigmaIsHonestOverTwentySeeds) {
     c.filter.gnss.sigma_scale = 1.6;  // start away from the truth
     auto p = BindParameters({"gnss.all.sigma_scale", "gyro.z.scale_factor_ppm"}, c);
     ASSERT_TRUE(p.ok());
-    (*p)[1].def.hold_sigma = 1000.0;  // judge every estimate here, held or not
     DriveCase dc{"seed" + std::to_string(seed), &sim.drive, c, nullptr};
     solvers::IdentifyOptions o;
-    o.max_rounds = 2;
+    o.min_information_gain = 0.0;  // judge every estimate here, held or not
+    o.max_rounds = 1;
     o.nlopt.max_evaluations = 30;
     o.nlopt.xtol_rel = 1e-4;
     o.ceres.max_iterations = 6;

@@ -1,10 +1,13 @@
 // Parameter names, units, transforms and their place in ReplayConfig.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <cmath>
 #include <set>
 
 #include "sinsid/ident/parameters.hpp"
+#include "sinsid/sensor/calibration.hpp"
 
 namespace sinsid::ident {
 namespace {
@@ -66,7 +69,12 @@ TEST(Parameters, ListsExpandAndRejectOverlaps) {
   EXPECT_EQ(l->size(), 4u + 6u + 1u);
   auto m = ExpandParameterList("misalignments");
   ASSERT_TRUE(m.ok());
-  EXPECT_EQ(m->size(), 12u);
+  // Body frame fixed by the accelerometer triad: accel x_y, x_z, y_z are not in the group.
+  ASSERT_EQ(m->size(), 9u);
+  for (const char* n : {"accel.x.misalignment_y_arcsec", "accel.x.misalignment_z_arcsec", "accel.y.misalignment_z_arcsec"}) {
+    EXPECT_EQ(std::count(m->begin(), m->end(), n), 0) << n;
+  }
+  EXPECT_EQ(std::count(m->begin(), m->end(), "accel.z.misalignment_y_arcsec"), 1);
   EXPECT_FALSE(ExpandParameterList("gyro.all.drift_tau_s,gyro.x.drift_tau_s").ok());
   EXPECT_FALSE(ExpandParameterList("gm,gyro.all.drift_tau_s").ok());
   auto bad = ExpandParameterList("gyro.w.drift_tau_s");
@@ -76,6 +84,52 @@ TEST(Parameters, ListsExpandAndRejectOverlaps) {
   auto pd = ExpandParameterList("biases:per_drive");
   ASSERT_TRUE(pd.ok());
   EXPECT_EQ(pd->front(), "gyro.x.turn_on_bias_deg_per_h:per_drive");
+}
+
+// Several drives: turn-on biases are per drive unless ":shared"; every
+// parameter has a prior, the stated sigma of the factory calibration where
+// there is one (source "factory"), else its quantity's default.
+TEST(Parameters, TurnOnBiasesArePerDriveAndEveryParameterHasAPrior) {
+  replay::ReplayConfig c;
+  c.calibration.gyro.scale_factor_sigma = Vec3(-1.0, -1.0, 40e-6);
+  auto l = ExpandParameterList("gyro.x.turn_on_bias_deg_per_h,accel.y.turn_on_bias_ug:shared,gyro.z.scale_factor_ppm,"
+                               "gyro.x.scale_factor_ppm,gm");
+  ASSERT_TRUE(l.ok());
+  auto one = BindParameters(*l, c, 1);
+  auto two = BindParameters(*l, c, 2);
+  ASSERT_TRUE(one.ok() && two.ok());
+  EXPECT_FALSE((*one)[0].per_drive);
+  EXPECT_TRUE((*two)[0].per_drive);
+  EXPECT_FALSE((*two)[1].per_drive);
+  for (const auto& p : *two) ASSERT_TRUE(p.prior.has_value()) << p.def.name;
+  EXPECT_EQ((*two)[2].prior->source, "factory");
+  EXPECT_NEAR((*two)[2].prior->sigma, 40.0, 1e-9);
+  EXPECT_EQ((*two)[3].prior->source, "default");
+  EXPECT_EQ((*two)[3].prior->sigma, 1000.0);
+  // Log parameters: the default prior is relative (sigma of ln value).
+  EXPECT_NEAR((*two)[4].prior->sigma / (*two)[4].prior->value, 1.5, 1e-12);  // gyro.all.drift_tau_s
+  EXPECT_EQ((*two)[4].lower, 30.0);  // a 1-s "drift" is white noise
+}
+
+// The stated sigmas round-trip through the config JSON.
+TEST(Parameters, FactorySigmasRoundTripThroughTheCalibrationJson) {
+  nlohmann::json j = {{"gyro", {{"scale_factor_ppm", {1, 2, 3}}, {"scale_factor_ppm_sigma", {nullptr, 20, 30}},
+                                {"bias_deg_per_h_sigma", {0.1, 0.1, 0.2}}}},
+                      {"accel", {{"misalignment_arcsec_sigma", {{"z_x_arcsec", 15}}}}}};
+  auto cal = sensor::ImuCalibrationFromJson(j, "test");
+  ASSERT_TRUE(cal.ok()) << cal.error().ToString();
+  EXPECT_LT(cal->gyro.scale_factor_sigma.x(), 0);
+  EXPECT_NEAR(cal->gyro.scale_factor_sigma.y(), 20e-6, 1e-18);
+  EXPECT_NEAR(cal->accel.misalignment_sigma(2, 0), 15 * kArcsecToRad, 1e-15);
+  auto back = sensor::ImuCalibrationFromJson(sensor::ToJson(*cal), "test");
+  ASSERT_TRUE(back.ok());
+  EXPECT_EQ(back->gyro.scale_factor_sigma, cal->gyro.scale_factor_sigma);
+  EXPECT_EQ(back->gyro.bias_sigma, cal->gyro.bias_sigma);
+  EXPECT_EQ(back->accel.misalignment_sigma, cal->accel.misalignment_sigma);
+  nlohmann::json neg = {{"gyro", {{"scale_factor_ppm_sigma", {-1, 2, 3}}}}};
+  auto bad = sensor::ImuCalibrationFromJson(neg, "test");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.error().field, "scale_factor_ppm_sigma");
 }
 
 TEST(Parameters, BindTakesFactoryValuesAndOverridesAreChecked) {

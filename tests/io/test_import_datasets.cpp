@@ -33,11 +33,11 @@ TEST(DatasetGnssInsSim, CountsRatesUnitsAndOutage) {
   EXPECT_NEAR(d.meta.imu_rate_hz, 100.0, 1e-6);
   EXPECT_NEAR(d.meta.gnss_rate_hz, 1.0, 1e-9);
   // Static first 300 s: specific force z ~ -g (FRD, level), rates ~ Earth rate.
-  const Vec3 f = MeanAccel(d.imu, 10000);
+  const Vec3 f = MeanAccel(d.imu, 10000) / 0.01;  // velocity increments over 10 ms
   EXPECT_NEAR(f.z(), -9.81, 0.02);
   EXPECT_LT(std::hypot(f.x(), f.y()), 0.05);
   double w_max = 0;
-  for (size_t i = 0; i < 10000; ++i) w_max = std::max(w_max, std::abs(d.imu.records[i].gyro[2]));
+  for (size_t i = 0; i < 10000; ++i) w_max = std::max(w_max, std::abs(d.imu.records[i].gyro[2]) / 0.01);
   EXPECT_LT(w_max, 0.01);  // rad/s: deg/s were converted (the raw column is ~1e-3 deg/s noise)
   // 577 epochs, 30 with visibility 0 (the 30 s outage) dropped.
   EXPECT_EQ(r->report.gnss_epochs_dropped_unavailable, 30u);

@@ -276,9 +276,14 @@ TEST(ImportGnssInsSim, DropsInvisibleEpochsAndReadsSigmas) {
   ASSERT_TRUE(r.ok()) << r.error().ToString();
   const Drive& d = r->drive;
   ASSERT_EQ(d.imu.records.size(), 4u);
-  EXPECT_EQ(d.imu.gyro_signal, GyroSignal::kAngularRate_radps);
-  EXPECT_DOUBLE_EQ(d.imu.records[1].gyro[0], 2 * kDegToRad);
-  EXPECT_EQ(d.imu.records[3].t_ns, 30'000'000);
+  // The simulator integrates forward: sample k is the increment over
+  // [t_k, t_k+1], stored as such and stamped at the interval's end.
+  EXPECT_EQ(d.imu.gyro_signal, GyroSignal::kAngleIncrement_rad);
+  EXPECT_EQ(d.imu.accel_signal, AccelSignal::kVelocityIncrement_mps);
+  EXPECT_NEAR(d.imu.records[1].gyro[0], 2 * kDegToRad * 0.01, 1e-15);
+  EXPECT_NEAR(d.imu.records[1].accel[2], -9.8 * 0.01, 1e-15);
+  EXPECT_EQ(d.imu.records[0].t_ns, 10'000'000);
+  EXPECT_EQ(d.imu.records[3].t_ns, 40'000'000);
   ASSERT_EQ(d.gnss.size(), 4u);
   EXPECT_EQ(r->report.gnss_epochs_dropped_unavailable, 2u);
   EXPECT_EQ(d.gnss[2].t_ns, 4 * kNsPerS);

@@ -16,5 +16,5 @@ sinsid_add_test(test_reference SOURCES test_reference.cpp LIBS sinsid_replay sin
 if(SINSID_PYTHON3_REPLAY)
   add_test(NAME replay_real_walk COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/replay_real_walk.sh
            $<TARGET_FILE:sinsid> ${PROJECT_SOURCE_DIR} ${SINSID_SHARED_DATASETS} ${PROJECT_BINARY_DIR}/test_scratch/replay_real_walk)
-  set_tests_properties(replay_real_walk PROPERTIES LABELS data)
+  set_tests_properties(replay_real_walk PROPERTIES LABELS data SKIP_RETURN_CODE 77)
 endif()

@@ -9,7 +9,7 @@
 set -euo pipefail
 sinsid=$1 src=$2 data=$3 work=$4
 walk="$data/rtklibexplorer-walk0827"
-if [[ ! -f "$walk/imu_1730.csv" ]]; then echo "shared data set absent: $walk"; exit 0; fi
+if [[ ! -f "$walk/imu_1730.csv" ]]; then echo "SKIP: shared data set absent: $walk"; exit 77; fi
 rm -rf "$work" && mkdir -p "$work"
 "$sinsid" import csv "$src/datasets/mappings/rtklibexplorer-imu.json" "$walk/imu_1730.csv" --tolerant \
   --gnss "rtklib-pos:$walk/gnss_1730_sf.pos" -o "$work/walk.sdrv" 2>"$work/import.txt"

@@ -26,11 +26,12 @@ TEST(GnssInsSimTruth, TimeBaseAndFramesMatchTheImportedDrive) {
   auto imp = io::ImportGnssInsSim(DataDir(), {});
   ASSERT_TRUE(imp.ok()) << imp.error().ToString();
   const auto& recs = imp->drive.imu.records;
-  // One truth row per IMU record, on the same time stamps.
+  // One truth row per IMU record; record i is the increment over
+  // [t_i, t_i+1] (stamped at its end), truth row i the state at t_i.
   ASSERT_EQ(ref->t_ns.size(), recs.size());
   ASSERT_EQ(ref->q_n_b.size(), recs.size());
-  for (size_t i = 0; i < recs.size(); i += 97) ASSERT_EQ(ref->t_ns[i], recs[i].t_ns) << i;
-  EXPECT_EQ(ref->t_ns.back(), recs.back().t_ns);
+  for (size_t i = 0; i + 1 < recs.size(); i += 97) ASSERT_EQ(ref->t_ns[i + 1], recs[i].t_ns) << i;
+  EXPECT_EQ(ref->t_ns.back() + 10'000'000, recs.back().t_ns);
 
   // Velocity frame: the ENU velocity integrates to the position change
   // (trapezoid at 100 Hz; E from dlon, N from dlat, U from dh).

@@ -79,7 +79,10 @@ ids = {f["id"] for f in d["figures"]}
 missing = [i for i in sys.argv[2:] if i not in ids]
 assert not missing, f"identify report lacks {missing}; has {sorted(ids)}, omitted {d['omitted']}"
 # Trajectories in physical units (the transform of the parameter), not solver coordinates.
+# Stage 1 is the deterministic one (the scale factor), stage 2 the stochastic one (gyro tau first).
 t = [f for f in d["figures"] if f["id"] == "trajectory_1_1"][0]
+assert t["ylabel"].endswith("(ppm)"), t["ylabel"]
+t = [f for f in d["figures"] if f["id"] == "trajectory_2_1"][0]
 assert t["ylabel"].endswith("(s)"), t["ylabel"]
 PY
 # Malformed qa.json: file and field named.

@@ -54,10 +54,10 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
   auto* sub = app.add_subcommand("identify", "Identify SINS error parameters from recorded drives (replay + Ceres/NLopt)");
   struct Args {
     std::vector<std::string> drives, truths, holdout;
-    std::string config, params = "gm,biases,scale_factors", solver = "auto", objective = "likelihood", priors,
+    std::string config, params = "gm,biases,scale_factors,misalignments", solver = "auto", objective = "likelihood", priors,
                 param_config, out, loss = "none";
-    int max_rounds = 2, max_iterations = 10, max_evals = 120, threads = 2, starts = 1, restarts = 10;
-    double max_time_s = 1e9;
+    int max_rounds = 1, max_iterations = 10, max_evals = 120, threads = 2, starts = 1, restarts = 10;
+    double max_time_s = 1e9, min_gain = 2.0;
     bool force = false, list = false, quiet = false, report = false;
   };
   auto a = std::make_shared<Args>();
@@ -65,7 +65,8 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
   sub->add_option("--config", a->config, "starting replay config (factory calibration and filter model); "
                                          "a calibration.json of an earlier run also works");
   sub->add_option("--params", a->params, "comma-separated parameter names or groups (gm, stochastic, biases, "
-                                         "scale_factors, misalignments); NAME:per_drive for one value per drive")
+                                         "scale_factors, misalignments); NAME:per_drive for one value per drive, NAME:shared for one "
+                                         "value over all drives (turn-on biases are per drive by default with several drives)")
       ->capture_default_str();
   sub->add_option("--solver", a->solver, "auto (NLopt for stochastic, Ceres for deterministic), ceres, or nlopt:ALGORITHM")
       ->capture_default_str();
@@ -75,7 +76,11 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
   sub->add_option("--param-config", a->param_config, "JSON with bounds/priors/per_drive per parameter name");
   sub->add_option("--holdout", a->holdout, "cross-validation drive: scored before/after, never fitted (repeatable)");
   sub->add_option("--truth", a->truths, "truth of each DRIVE in order: simulator truth file or gnss-ins-sim folder (adds INS-minus-truth scores)");
-  sub->add_option("--max-rounds", a->max_rounds, "auto: alternations of the two stages")->capture_default_str();
+  sub->add_option("--max-rounds", a->max_rounds, "auto: rounds of the deterministic and stochastic stages before the joint stage")
+      ->capture_default_str();
+  sub->add_option("--min-gain", a->min_gain,
+                  "a parameter is updated when prior sigma / posterior sigma >= this (else held at factory)")
+      ->capture_default_str();
   sub->add_option("--max-iterations", a->max_iterations, "Ceres iterations per stage")->capture_default_str();
   sub->add_option("--max-evals", a->max_evals, "NLopt evaluations per start, restarts included")->capture_default_str();
   sub->add_option("--restarts", a->restarts,
@@ -122,7 +127,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
       ctx.config_sha256 = Sha256Hex(replay::ToJson(cfg).dump());
       auto names = ident::ExpandParameterList(a->params);
       if (!names) return Fail(names.error());
-      auto params = ident::BindParameters(*names, cfg);
+      auto params = ident::BindParameters(*names, cfg, static_cast<int>(a->drives.size()));
       if (!params) return Fail(params.error());
       for (const std::string* f : {&a->priors, &a->param_config}) {
         if (f->empty()) continue;
@@ -167,6 +172,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
       if (!kind) return Fail(kind.error());
       o.objective = *kind;
       o.max_rounds = a->max_rounds;
+      o.min_information_gain = a->min_gain;
       o.objective_options.threads = std::max(1, a->threads);
       o.ceres.max_iterations = a->max_iterations;
       o.ceres.max_time_s = a->max_time_s;

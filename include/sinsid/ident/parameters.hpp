@@ -39,8 +39,12 @@ struct ParameterDef {
   ParamClass cls = ParamClass::kDeterministic;
   double lower = 0, upper = 0;  ///< default bounds (edge unit)
   double typical = 1;           ///< linear transform scale (edge unit)
-  /// Held at the factory value when the posterior sigma exceeds this
-  /// (edge unit; relative sigma, i.e. sigma/value, for log parameters).
+  /// Default 1-sigma prior around the factory value (edge unit; relative,
+  /// i.e. the sigma of ln value, for log parameters).
+  double prior_sigma = 0;
+  /// Optional extra hold threshold: held when the posterior sigma exceeds it
+  /// (edge unit; relative for log parameters); 0 = only the information-gain
+  /// rule of the workflow.
   double hold_sigma = 0;
   int axis = 0;           ///< 0..2, or 3 for "all"
   int quantity = 0;       ///< internal quantity code
@@ -56,10 +60,16 @@ double GetValue(const ParameterDef& p, const replay::ReplayConfig& c);
 /// Set the value (edge unit; "all" sets the three axes).
 void SetValue(const ParameterDef& p, double value, replay::ReplayConfig* c);
 
+/// Stated 1-sigma of the factory value in `c` (calibration KEY_sigma; edge
+/// unit), or < 0 when the config states none (or the quantity has no such key).
+double StatedSigma(const ParameterDef& p, const replay::ReplayConfig& c);
+/// Write a stated sigma (edge unit) next to the value (calibration quantities only).
+void SetStatedSigma(const ParameterDef& p, double sigma, replay::ReplayConfig* c);
+
 struct Prior {
   double value = 0;   ///< edge unit
   double sigma = 0;   ///< edge unit (> 0)
-  std::string source; ///< "factory", "datasheet", "allan", ...
+  std::string source; ///< "factory" (config KEY_sigma), "default", "allan", "config"
 };
 
 /// A parameter bound to the problem: starting (factory) value, bounds, prior,
@@ -78,16 +88,19 @@ double FromSolver(const Parameter& p, double u);
 /// d value / d u at u.
 double ValuePerSolverUnit(const Parameter& p, double u);
 
-/// Parse "name[,name...]" with optional suffix ":per_drive" per name; also
+/// Parse "name[,name...]" with optional suffix ":per_drive" or ":shared" per name; also
 /// accepts the group shortcuts "stochastic", "gm" (the four shared Gauss-Markov
 /// parameters), "biases", "scale_factors", "misalignments". Rejects duplicates
 /// and overlaps (gyro.all.X together with gyro.x.X).
 Expected<std::vector<std::string>> ExpandParameterList(const std::string& list);
 
 /// Bind names to a starting config: factory = value in `start`, default bounds
-/// (bounds widened to contain the factory value).
+/// (bounds widened to contain the factory value), and a prior around the
+/// factory value: its stated sigma in `start`, else the default prior_sigma.
+/// `drives`: how many drives the problem has; with more than one, turn-on
+/// biases are per drive unless named with ":shared".
 Expected<std::vector<Parameter>> BindParameters(const std::vector<std::string>& names,
-                                                const replay::ReplayConfig& start);
+                                                const replay::ReplayConfig& start, int drives = 1);
 
 /// JSON overrides of a parameter set: {"NAME": {"lower":..,"upper":..,
 /// "prior": {"value":..,"sigma":..,"source":..}, "per_drive": bool,

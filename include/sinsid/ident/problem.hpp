@@ -130,10 +130,16 @@ class Problem {
   /// Replace the starting point (values of the start configs) by u.
   void Rebase(const Eigen::VectorXd& u);
 
-  /// One evaluation (drives run sequentially). Thread-safe.
-  Evaluation Evaluate(const Eigen::VectorXd& u, bool with_slots = false) const;
-  /// Several points in parallel (options().threads), results in input order.
-  std::vector<Evaluation> EvaluateMany(const std::vector<Eigen::VectorXd>& points, bool with_slots = false) const;
+  /// One evaluation (drives run sequentially). Thread-safe. only_drive >= 0
+  /// replays that drive alone (the others' slots stay 0: for derivatives by
+  /// a per-drive coordinate, which cannot move them).
+  Evaluation Evaluate(const Eigen::VectorXd& u, bool with_slots = false, int only_drive = -1) const;
+  /// Several points in parallel (options().threads), results in input order;
+  /// only_drive[i] (when given) as in Evaluate.
+  std::vector<Evaluation> EvaluateMany(const std::vector<Eigen::VectorXd>& points, bool with_slots = false,
+                                       const std::vector<int>& only_drive = {}) const;
+  /// Drive of innovation slot k (Evaluation::slots index).
+  int SlotDrive(size_t k) const;
 
   /// Central-difference Jacobian dr/du (num_residuals x num_parameters): the
   /// 2n perturbed replays run in parallel; step h_i = step * max(1, |u_i|)
@@ -166,43 +172,57 @@ class Problem {
   std::shared_ptr<std::atomic<int64_t>> replay_ns_ = std::make_shared<std::atomic<int64_t>>(0);
 };
 
-/// Posterior of the parameters at u: covariance in solver coordinates and
-/// natural sigma per coordinate, from an information matrix.
+/// Posterior of the parameters at u (Laplace approximation: the data's
+/// Fisher information plus the priors), for a calibration in which the
+/// `held` coordinates stay at their factory values: they are marginalized
+/// (their uncertainty stays in the others' sigmas), and their written value is
+/// as uncertain as its prior (docs/identification.md section 4). Natural units
+/// are the edge units of the parameters.
 struct Posterior {
-  Eigen::MatrixXd information;   ///< Fisher information in solver coordinates (incl. priors)
-  Eigen::MatrixXd covariance_u;  ///< (pseudo-)inverse of information
-  Eigen::VectorXd sigma;         ///< natural units (edge unit) per coordinate
-  Eigen::MatrixXd correlation;
+  Eigen::MatrixXd information;         ///< data + prior information, solver coordinates
+  Eigen::MatrixXd joint_covariance_u;  ///< its inverse: every coordinate estimated
+  /// Covariance of the written calibration: the joint covariance, with each
+  /// held coordinate's row and column replaced by its prior variance.
+  Eigen::MatrixXd covariance_u;
+  Eigen::VectorXd sigma;               ///< natural units, sqrt(diag covariance_u)
+  Eigen::VectorXd joint_sigma;         ///< natural units, sqrt(diag joint_covariance_u)
+  Eigen::VectorXd prior_sigma_u;       ///< solver units (+inf without a prior)
+  /// prior sigma / joint posterior sigma (solver units).
+  Eigen::VectorXd information_gain;
+  Eigen::MatrixXd correlation;         ///< of covariance_u
+  std::vector<bool> held;
+  /// sqrt(sandwich variance / Laplace variance) per coordinate (1 without a
+  /// score covariance): how much the data's own residuals say the model
+  /// understates the uncertainty; sigmas use max(1, factor).
+  Eigen::VectorXd model_error_factor;
+  /// false: the coordinate lies in a numerically singular direction of the
+  /// information (only possible for a coordinate without a prior): sigma +inf.
+  std::vector<bool> determined;
   int rank = 0;
   double condition_number = 0;
-  std::vector<bool> in_null_space;  ///< coordinate not determined (rank deficiency)
-  /// The undetermined directions in solver coordinates (columns; orthonormal
-  /// after Jacobi scaling, i.e. null_scale.asDiagonal().inverse() * column is
-  /// a unit eigenvector). n x 0 when rank is full.
-  Eigen::MatrixXd null_directions_u;
-  Eigen::VectorXd null_scale;  ///< the Jacobi scale 1/sqrt(I_ii) per coordinate
 };
-
-/// Minimum-norm update (Jacobi-scaled coordinates): u with the component of
-/// (u - u_ref) along post's undetermined directions removed, clamped to the
-/// bounds. The data say nothing about those components, so they stay at the
-/// reference (factory) value instead of wherever the solver left them.
-Eigen::VectorXd RemoveUndetermined(const Problem& p, const Posterior& post, const Eigen::VectorXd& u,
-                                   const Eigen::VectorXd& u_ref);
 
 /// Expected Fisher information of the innovation likelihood (the Cramer-Rao
 /// bound is its inverse), from central differences of nu_k and S_k:
 ///   I_ij = sum_k dnu_k/du_i' S_k^-1 dnu_k/du_j + 1/2 tr(S_k^-1 dS_k/du_i S_k^-1 dS_k/du_j)
 /// plus 1/sigma_u^2 on the diagonal for priors.
+/// With score_covariance: also the Newey-West covariance of the per-epoch
+/// scores s_e = -d(nu_e' S_e^-1 nu_e + ln det S_e)/du / 2 (Bartlett weights up
+/// to hac_lag_epochs GNSS epochs within a drive), for the sandwich covariance.
 Eigen::MatrixXd LikelihoodFisherInformation(const Problem& p, const Evaluation& at, const std::vector<Evaluation>& plus,
-                                            const std::vector<Evaluation>& minus, const Eigen::VectorXd& h);
+                                            const std::vector<Evaluation>& minus, const Eigen::VectorXd& h,
+                                            int hac_lag_epochs = 0, Eigen::MatrixXd* score_covariance = nullptr);
 /// Gauss-Newton information J'J of the residuals (priors included in J).
 Eigen::MatrixXd GaussNewtonInformation(const Eigen::MatrixXd& J);
-/// Invert an information matrix with rank detection (eigenvalues below
-/// rel_tol * max are treated as zero, and so are directions whose 1-sigma
-/// extent exceeds the bound box of a coordinate they move; coordinates with
-/// most of their weight in that null space are flagged).
+/// The posterior at u from an information matrix (data + priors, e.g.
+/// LikelihoodFisherInformation), with `held` coordinates (empty: none) at
+/// their factory values (u must hold those). Eigenvalues below
+/// rel_tol x max (Jacobi-scaled) count as singular.
+/// With score_covariance (LikelihoodFisherInformation), each coordinate's
+/// variance is widened to the sandwich's where that is larger
+/// (Posterior::model_error_factor).
 Posterior MakePosterior(const Problem& p, const Eigen::VectorXd& u, const Eigen::MatrixXd& information,
-                        double rel_tol = 1e-10);
+                        const std::vector<bool>& held = {}, double rel_tol = 1e-12,
+                        const Eigen::MatrixXd* score_covariance = nullptr);
 
 }  // namespace sinsid::ident

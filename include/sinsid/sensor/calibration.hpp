@@ -13,7 +13,8 @@
 //   x_s = K(T)^-1 * (y_s - b(T)).
 // SI units inside: bias in rad/s (gyro) or m/s^2 (accel), scale factors and
 // misalignments dimensionless/rad. JSON uses edge units (deg_per_h, ug, ppm,
-// arcsec, per_degC) with the unit in every key.
+// arcsec, per_degC) with the unit in every key; KEY_sigma next to a value
+// states its 1-sigma uncertainty (e.g. scale_factor_ppm_sigma).
 #include <string>
 #include <vector>
 
@@ -33,6 +34,13 @@ struct TriadCalibration {
   double reference_temperature_degC = 25.0;  ///< T0
   std::vector<Vec3> bias_thermal;     ///< c_k (SI per degC^(k+1))
   std::vector<Vec3> scale_thermal;    ///< d_k (1 per degC^(k+1))
+  /// Stated 1-sigma uncertainty of b0, sf and M (same SI units as the values;
+  /// negative = not stated). Identification takes them as the prior of the
+  /// factory value (docs/identification.md section 4); a field calibration
+  /// written by `sinsid identify` states the posterior sigma of what it updated.
+  Vec3 bias_sigma = Vec3::Constant(-1.0);
+  Vec3 scale_factor_sigma = Vec3::Constant(-1.0);
+  Mat3 misalignment_sigma = Mat3::Constant(-1.0);
 
   /// K(T) = I + diag(sf + sf_T(T)) + M.
   [[nodiscard]] Mat3 K(double temperature_degC) const;

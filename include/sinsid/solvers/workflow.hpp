@@ -1,18 +1,33 @@
 #pragma once
 // The identification workflow behind `sinsid identify` and its outputs.
 //
-// Default ("auto"): priors -> NLopt on the stochastic parameters with the
-// innovation likelihood -> Ceres on the deterministic parameters with the
-// residual least squares -> repeat until the likelihood changes by less than
-// round_tolerance (relative) or max_rounds. Single-solver modes ("ceres",
-// "nlopt:ALG") run one stage over all parameters with one objective.
+// One objective throughout: the posterior, i.e. the innovation likelihood
+// -2 ln L plus a proper prior on every parameter (its factory value with the
+// stated sigma of the config, --priors / --param-config, or the default of
+// its quantity).
 //
-// Posterior: the expected Fisher information of the innovation likelihood
-// over all identified parameters at the solution (its inverse is the
-// Cramer-Rao bound), plus priors. A parameter is written as updated only if
-// it is determined (not in the null space) and its posterior sigma is below
-// its hold threshold (ParameterDef::hold_sigma, or 0.7 x its prior sigma);
-// otherwise it is held at the factory value and says why.
+// Default ("auto"): Ceres on the deterministic parameters (stochastic model
+// at factory) -> NLopt on the stochastic ones, max_rounds times, then one
+// joint Ceres stage over all parameters, so that the result is a stationary
+// point of the joint posterior whatever the alternation did. Single-solver
+// modes ("ceres", "nlopt:ALGORITHM") run one stage over all parameters.
+//
+// Decision and posterior (docs/identification.md section 4): at the
+// solution, the Laplace posterior (expected Fisher information of the
+// likelihood + prior information). A parameter is updated when its
+// information gain, prior sigma / posterior sigma, is at least
+// min_information_gain and its estimate is not at a bound; otherwise it is
+// held at its factory value, and the posterior is computed again at that
+// written calibration (until no further parameter is held). The held ones
+// are marginalized there, never conditioned on as if exact: their
+// uncertainty is in the sigma of every parameter they correlate with. Every
+// sigma reported is of that final posterior, i.e. of the calibration that is
+// written.
+//
+// Per-drive parameters (turn-on biases by default when several drives are
+// given) are updated for all drives or none; the shared part (their mean)
+// is written into the unit calibration only when its own posterior sigma
+// passes the same rule.
 #include <atomic>
 #include <string>
 #include <vector>
@@ -29,17 +44,25 @@ struct IdentifyOptions {
   std::string solver = "auto";  ///< "auto", "ceres", or "nlopt:ALGORITHM"
   ident::ObjectiveKind objective = ident::ObjectiveKind::kInnovationLikelihood;  ///< single-solver modes
   ident::ObjectiveOptions objective_options;
-  int max_rounds = 2;
+  /// auto: rounds of (deterministic, stochastic) stages before the joint stage.
+  int max_rounds = 1;
   double round_tolerance = 1e-4;  ///< relative change of the likelihood objective between rounds
+  bool joint_stage = true;        ///< auto: end with one stage over all parameters
   CeresOptions ceres;
   NloptOptions nlopt;
   /// Outages programmed only to score before/after (when the configs have none).
   double qa_outage_every_period_s = 300.0, qa_outage_every_length_s = 60.0;
-  double hold_prior_ratio = 0.7;
+  /// A parameter is updated when prior sigma / posterior sigma >= this.
+  double min_information_gain = 2.0;
   /// Central-difference step (solver units) of the posterior's Fisher
   /// information: larger than the solvers' step, because a gate decision that
   /// flips between u - h and u + h puts a jump / 2h into dS/du and dnu/du.
   double posterior_step = 1e-2;
+  /// Sandwich covariance (ident::MakePosterior): sigmas are widened where the
+  /// scores' Newey-West covariance, over lags up to hac_lag_epochs GNSS
+  /// epochs, exceeds the Fisher information (errors the model does not have).
+  bool robust_covariance = true;
+  int hac_lag_epochs = 60;
   const std::atomic<bool>* stop = nullptr;
   ProgressFn progress;
 };
@@ -48,9 +71,20 @@ struct ParameterResult {
   std::string name;   ///< SENSOR.AXIS.QUANTITY (name@drive when per drive)
   std::string unit;
   int drive = -1;
+  /// The shared part (mean over the drives) of a per-drive parameter.
+  bool shared_part = false;
   double factory = 0, estimate = 0, value = 0;  ///< value = estimate if updated, else factory
-  double sigma = 0;   ///< posterior 1-sigma (edge unit); +inf when undetermined
+  /// 1-sigma of the written value (edge unit): the posterior of the written
+  /// calibration when updated, the prior when held; +inf when undetermined.
+  double sigma = 0;
+  /// 1-sigma the data would give it if every parameter were estimated.
+  double joint_sigma = 0;
+  double information_gain = 0;  ///< prior sigma / posterior sigma
+  /// sqrt(sandwich / Laplace variance); > 1: the residuals show more
+  /// uncertainty than the model's Fisher information (sigma widened by it).
+  double model_error_factor = 1;
   bool updated = false;
+  bool at_bound = false;
   std::string reason; ///< why held (empty when updated)
   std::string prior_source;
   double prior_value = 0, prior_sigma = 0;
@@ -86,17 +120,15 @@ struct IdentifyResult {
   Eigen::MatrixXd correlation;
   int rank = 0;
   double condition_number = 0;
-  /// Undetermined directions of the posterior (ident::Posterior): column k
-  /// moves parameter i by undetermined_scale[i] * undetermined_directions(i, k)
-  /// (edge unit); the columns are orthonormal, i.e. in the Jacobi-scaled
-  /// coordinates in which the minimum-norm update removes them. Lets QA
-  /// compare an estimate with the part of a known truth the data determine.
-  Eigen::MatrixXd undetermined_directions;
-  Eigen::VectorXd undetermined_scale;
+  int hold_passes = 0;  ///< posteriors computed (1 + re-solves after holding)
   std::vector<StageResult> stages;
   std::vector<DriveMetrics> before, after;
   std::vector<DriveMetrics> holdout_before, holdout_after;
   std::vector<replay::ReplayConfig> configs;   ///< field config per drive (held parameters at factory)
+  /// The unit's field calibration (calibration.json): shared parameters and
+  /// the supported shared parts of per-drive ones, with their posterior sigma
+  /// stated next to every updated calibration value.
+  replay::ReplayConfig unit_config;
   int64_t evaluations = 0;
   double wall_s = 0, replay_s = 0;
   bool interrupted = false;
@@ -115,8 +147,8 @@ struct OutputContext {
   std::string started_utc;
 };
 
-/// calibration.json: the replay config of the first drive with the field
-/// values, plus an "identification" block listing every parameter.
+/// calibration.json: the unit's field config (IdentifyResult::unit_config),
+/// plus an "identification" block listing every parameter.
 nlohmann::json CalibrationJson(const IdentifyResult& r, const IdentifyOptions& o);
 /// qa.json (schemas/identify-qa.schema.json). Everything but the "run" block
 /// is a function of the inputs.
