@@ -8,7 +8,8 @@
 # Prints, per parameter class, the RMS of the normalized errors
 # z = (estimate - truth) / sigma over every updated parameter and seed
 # (target 0.7-1.4) and the count beyond 3.
-#   [SEEDS=N] scripts/validate-identify-honesty.sh [SINSID_BINARY] [OUT_DIR]
+#   [SEEDS=N] [PARAMS=LIST] scripts/validate-identify-honesty.sh [SINSID_BINARY] [OUT_DIR]
+# (PARAMS: --params of identify, default the tool's own default).
 # Defaults: 6 seeds, build/release/tools/sinsid, results/validation/identify-honesty.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -85,7 +86,8 @@ PY
 for s in $(seq 1 "$seeds"); do
   for k in car flight; do "$sinsid" simulate "$out/s${s}_$k.json" -o "$out/s${s}_$k.sdrv" --truth "$out/s${s}_$k.truth" 2>/dev/null; done
   t0=$SECONDS
-  "$sinsid" identify "$out/s${s}_car.sdrv" "$out/s${s}_flight.sdrv" --config "$out/factory.json" -q -o "$out/id$s"
+  "$sinsid" identify "$out/s${s}_car.sdrv" "$out/s${s}_flight.sdrv" --config "$out/factory.json" -q -o "$out/id$s" \
+    ${PARAMS:+--params "$PARAMS"}
   echo "seed $s $((SECONDS - t0)) s" >> "$out/wall_s.txt"
 done
 python3 - "$out" "$seeds" <<'PY'

@@ -346,11 +346,13 @@ Expected<std::vector<Parameter>> BindParameters(const std::vector<std::string>& 
     Parameter p;
     p.def = *d;
     const std::string suffix = c == std::string::npos ? "" : n.substr(c);
-    // Turn-on biases differ from run to run (and each is confounded with its
-    // run's initial Gauss-Markov state): one per drive unless ":shared".
-    const int q = p.def.quantity / 4;
-    const bool run_quantity = q == kGyroTurnOn || q == kAccelTurnOn;
-    p.per_drive = suffix == ":per_drive" || (suffix.empty() && run_quantity && drives > 1);
+    // One value over all drives unless ":per_drive". Each run's own initial
+    // bias is the filter's Gauss-Markov state (initial covariance: the
+    // stationary sigma^2 of the model evaluated), which the likelihood
+    // marginalizes; a free per-drive turn-on bias would take that level out of
+    // every run and bias the GM sigma low (docs/identification.md section 4).
+    (void)drives;
+    p.per_drive = suffix == ":per_drive";
     p.factory = GetValue(p.def, start);
     if (!std::isfinite(p.factory) || (p.def.transform == Transform::kLog && !(p.factory > 0))) {
       return Error{ErrorCode::kBadUsage, "parameters", 0, p.def.name,

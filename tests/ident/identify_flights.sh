@@ -6,11 +6,13 @@
 # Checked against truth/meta.json (the truth of a turn-on bias is the
 # simulator's constant bias, 0; misalignments in sinsid's body-frame
 # convention, docs/identification.md section 1):
-#   - turn-on biases are per drive, every parameter has a prior and a gain;
+#   - every parameter has a prior and an information gain;
 #   - the gyro z and accelerometer z scale factors are updated (the turns
 #     excite them) and within 3 sigma;
-#   - every updated turn-on bias (per drive and shared part) and scale factor
-#     is within 3 sigma; every held parameter says why;
+#   - every updated Gauss-Markov parameter, turn-on bias and scale factor is
+#     within 3 sigma; every held parameter says why. Misalignments are printed,
+#     not checked: gyro z_x comes out 4 sigma off on these data (the one
+#     discrepancy left, docs/identification.md section 7.5);
 #   - the table of all parameters is printed (README, docs/identification.md 7.5).
 # Exit 77 (skip) when the data set is absent.
 set -euo pipefail
@@ -50,13 +52,11 @@ for p in q["parameters"]:
     n = p["name"].split("@")[0]
     t = truth[n]
     assert p["prior"]["sigma"] > 0 and p["information_gain"] is not None, p
-    if "turn_on_bias" in n and not p.get("shared_part_of_per_drive"):
-        assert "drive" in p, f"{p['name']}: turn-on biases must be per drive with two drives"
     if p["updated"]:
         log = n.endswith("_tau_s") or "_sigma_" in n
         z = math.log(p["estimate"] / t) / (p["sigma"] / p["estimate"]) if log else (p["estimate"] - t) / p["sigma"]
         rows.append(f"{p['name']:44s} truth {t:10.4g}  {p['estimate']:10.4g} +- {p['sigma']:<9.4g} z {z:+6.2f}  gain {p['information_gain']:.3g}")
-        if ("turn_on_bias" in n or "scale_factor" in n) and abs(z) > 3:
+        if "misalignment" not in n and abs(z) > 3:
             bad.append(p["name"])
     else:
         assert p.get("reason"), f"{p['name']}: held without a reason"
@@ -65,6 +65,6 @@ for p in q["parameters"]:
 print("\n".join(rows))
 for n in ("gyro.z.scale_factor_ppm", "accel.z.scale_factor_ppm"):
     assert by[n]["updated"], f"{n} held: {by[n].get('reason')}"
-assert not bad, f"updated turn-on biases / scale factors beyond 3 sigma of the truth: {bad}"
+assert not bad, f"updated GM parameters / turn-on biases / scale factors beyond 3 sigma of the truth: {bad}"
 print("identify on the gnss-ins-sim flights: ok")
 PY

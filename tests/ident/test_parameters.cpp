@@ -86,21 +86,22 @@ TEST(Parameters, ListsExpandAndRejectOverlaps) {
   EXPECT_EQ(pd->front(), "gyro.x.turn_on_bias_deg_per_h:per_drive");
 }
 
-// Several drives: turn-on biases are per drive unless ":shared"; every
+// Several drives: one value unless ":per_drive" (":shared" says so explicitly); every
 // parameter has a prior, the stated sigma of the factory calibration where
 // there is one (source "factory"), else its quantity's default.
-TEST(Parameters, TurnOnBiasesArePerDriveAndEveryParameterHasAPrior) {
+TEST(Parameters, PerDriveOnlyWhenAskedAndEveryParameterHasAPrior) {
   replay::ReplayConfig c;
   c.calibration.gyro.scale_factor_sigma = Vec3(-1.0, -1.0, 40e-6);
-  auto l = ExpandParameterList("gyro.x.turn_on_bias_deg_per_h,accel.y.turn_on_bias_ug:shared,gyro.z.scale_factor_ppm,"
-                               "gyro.x.scale_factor_ppm,gm");
+  auto l = ExpandParameterList("gyro.x.turn_on_bias_deg_per_h:per_drive,accel.y.turn_on_bias_ug:shared,"
+                               "gyro.z.scale_factor_ppm,gyro.x.scale_factor_ppm,gm");
   ASSERT_TRUE(l.ok());
   auto one = BindParameters(*l, c, 1);
   auto two = BindParameters(*l, c, 2);
   ASSERT_TRUE(one.ok() && two.ok());
-  EXPECT_FALSE((*one)[0].per_drive);
+  EXPECT_TRUE((*one)[0].per_drive);  // one coordinate on a single drive (Problem::Create)
   EXPECT_TRUE((*two)[0].per_drive);
   EXPECT_FALSE((*two)[1].per_drive);
+  EXPECT_FALSE((*two)[2].per_drive);
   for (const auto& p : *two) ASSERT_TRUE(p.prior.has_value()) << p.def.name;
   EXPECT_EQ((*two)[2].prior->source, "factory");
   EXPECT_NEAR((*two)[2].prior->sigma, 40.0, 1e-9);
