@@ -96,6 +96,99 @@ Expected<SolveResult> RunStage(const Problem& p, const std::string& solver, cons
   return SolveWithNlopt(p, u0, n);
 }
 
+// Restricted (marginal) likelihood of the stochastic parameters theta. The
+// joint maximum over theta and the deterministic parameters beta profiles
+// beta out, and a profiled variance is biased low: the turn-on biases take
+// each run's nearly constant Gauss-Markov level out of the data (docs
+// section 4, 7.6). Integrating them out (Laplace) adds ln det A_bb(theta)
+// to -2 ln L (Cox & Reid 1987: the adjusted profile likelihood; for linear
+// nuisance parameters it is REML, Patterson & Thompson 1971), with A_bb the
+// information of the turn-on biases b. One Newton step from the joint
+// solution, on the profile of F = -2 ln L (Hessian 2 A_prof):
+//   g_j = d ln det A_bb / d theta_j   (central differences, 2 h per theta_j)
+//   dtheta = -A_prof^-1 g / 2,  A_prof = A_tt - A_tB A_BB^-1 A_Bt
+//   dbeta = -A_BB^-1 A_Bt dtheta      (beta re-fitted to the new theta)
+// with B all deterministic coordinates. The step is limited to 2 posterior
+// sigmas per coordinate.
+Status RestrictedLikelihoodStep(const Problem& full, const Eigen::VectorXd& u, const Eigen::MatrixXd& info,
+                                const ident::Posterior& post, const IdentifyOptions& o, Eigen::VectorXd* du,
+                                int64_t* sub_evals) {
+  const int n = full.num_parameters();
+  std::vector<int> T, B, b;
+  std::vector<Parameter> bias_params;
+  for (int i = 0; i < n; ++i) {
+    const Parameter& q = full.parameters()[full.coordinates()[i].parameter];
+    if (q.def.cls == ident::ParamClass::kStochastic) {
+      T.push_back(i);
+    } else {
+      B.push_back(i);
+      if (ident::IsTurnOnBias(q.def)) b.push_back(i);
+    }
+  }
+  du->resize(0);
+  if (T.empty() || b.empty()) return {};
+  for (size_t k = 0; k < full.parameters().size(); ++k) {
+    if (ident::IsTurnOnBias(full.parameters()[k].def)) bias_params.push_back(full.parameters()[k]);
+  }
+  ident::ObjectiveOptions oo = full.options();
+  oo.kind = ObjectiveKind::kInnovationLikelihood;
+  // ln det of the turn-on biases' information (with their priors) at a point.
+  auto log_det_bias_info = [&](const Eigen::VectorXd& at_u, double* out) -> Status {
+    std::vector<DriveCase> cs = full.drives();
+    for (size_t d = 0; d < cs.size(); ++d) cs[d].config = full.ConfigAt(at_u, static_cast<int>(d));
+    auto sp = Problem::Create(cs, bias_params, oo);
+    if (!sp) return sp.error();
+    const Eigen::VectorXd ub = sp->StartPoint();
+    const ident::Evaluation at = sp->Evaluate(ub, true);
+    if (!at.ok) return Error{ErrorCode::kNumerical, "identify", 0, "restricted likelihood", at.error};
+    sp->FreezeGate(at);
+    Eigen::MatrixXd J;
+    std::vector<ident::Evaluation> plus, minus;
+    Eigen::VectorXd h;
+    if (Status s = sp->Jacobian(ub, o.posterior_step, &J, &plus, &minus, &h); !s) return s;
+    const Eigen::MatrixXd Ib = ident::LikelihoodFisherInformation(*sp, at, plus, minus, h);
+    *sub_evals += sp->evaluations();
+    const Eigen::LLT<Eigen::MatrixXd> llt(0.5 * (Ib + Ib.transpose()));
+    if (llt.info() != Eigen::Success) return Error{ErrorCode::kNumerical, "identify", 0, "restricted likelihood",
+                                                   "turn-on bias information not positive definite"};
+    *out = 2.0 * llt.matrixLLT().diagonal().array().log().sum();
+    return {};
+  };
+  const double step = o.restricted_likelihood_step;
+  Eigen::VectorXd g(T.size());
+  for (size_t a = 0; a < T.size(); ++a) {
+    Eigen::VectorXd up = u, dn = u;
+    up[T[a]] += step;
+    dn[T[a]] -= step;
+    double lp = 0, lm = 0;
+    if (Status s = log_det_bias_info(up, &lp); !s) return s;
+    if (Status s = log_det_bias_info(dn, &lm); !s) return s;
+    g[static_cast<Eigen::Index>(a)] = (lp - lm) / (2.0 * step);
+  }
+  auto block = [&](const std::vector<int>& r, const std::vector<int>& c) {
+    Eigen::MatrixXd M(r.size(), c.size());
+    for (size_t i = 0; i < r.size(); ++i)
+      for (size_t j = 0; j < c.size(); ++j) M(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = info(r[i], c[j]);
+    return M;
+  };
+  const Eigen::MatrixXd Att = block(T, T), AtB = block(T, B), ABB = block(B, B);
+  const Eigen::LDLT<Eigen::MatrixXd> lBB(ABB);
+  const Eigen::MatrixXd Aprof = Att - AtB * lBB.solve(AtB.transpose());
+  const Eigen::VectorXd dth = -0.5 * Aprof.ldlt().solve(g);
+  const Eigen::VectorXd dbe = -lBB.solve(AtB.transpose() * dth);
+  Eigen::VectorXd d = Eigen::VectorXd::Zero(n);
+  for (size_t a = 0; a < T.size(); ++a) d[T[a]] = dth[static_cast<Eigen::Index>(a)];
+  for (size_t a = 0; a < B.size(); ++a) d[B[a]] = dbe[static_cast<Eigen::Index>(a)];
+  double worst = 0;
+  for (int i = 0; i < n; ++i) {
+    const double s = std::sqrt(std::max(0.0, post.joint_covariance_u(i, i)));
+    if (s > 0) worst = std::max(worst, std::abs(d[i]) / s);
+  }
+  if (worst > 2.0) d *= 2.0 / worst;
+  *du = d;
+  return {};
+}
+
 nlohmann::json Finite(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 nlohmann::json MetricsJson(const DriveMetrics& m) {
@@ -219,7 +312,8 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
   std::optional<Problem> full;
   ident::Posterior post;
   Eigen::VectorXd u;
-  for (size_t pass = 0; pass <= params.size(); ++pass) {
+  bool adjusted = !(o.restricted_likelihood && auto_mode);
+  for (size_t pass = 0; pass <= params.size() + 1; ++pass) {
     full.reset();
     auto fp = Problem::Create(cases, params, likelihood);
     if (!fp) return fp.error();
@@ -244,6 +338,25 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
     evals += full->evaluations();
     replay_s += full->replay_seconds();
     res.hold_passes = static_cast<int>(pass) + 1;
+    if (!adjusted) {
+      // Once, at the joint solution: the restricted-likelihood step of the
+      // stochastic parameters (RestrictedLikelihoodStep), then the posterior
+      // again at the adjusted point.
+      adjusted = true;
+      Eigen::VectorXd du;
+      int64_t sub_evals = 0;
+      if (Status s = RestrictedLikelihoodStep(*full, u, info, post, o, &du, &sub_evals); !s) return s.error();
+      evals += sub_evals;
+      if (du.size() > 0 && du.squaredNorm() > 0) {
+        const Eigen::VectorXd u2 = (u + du).cwiseMax(full->LowerBounds()).cwiseMin(full->UpperBounds());
+        for (int i = 0; i < full->num_parameters(); ++i) {
+          if (std::abs(du[i]) > 0) res.restricted_step.emplace_back(full->coordinates()[i].label, full->Value(u2, i) - full->Value(u, i));
+        }
+        full->Rebase(u2);
+        cases = full->drives();
+        continue;
+      }
+    }
     // Decide for every parameter still estimated (a per-drive parameter as a
     // whole: estimated for all drives or none).
     const Eigen::VectorXd lo = full->LowerBounds(), hi = full->UpperBounds();
@@ -483,6 +596,11 @@ nlohmann::json QaJson(const IdentifyResult& r, const IdentifyOptions& o, const O
                "estimate is not at a bound; otherwise held at the factory value"},
       {"min_information_gain", o.min_information_gain},
       {"passes", r.hold_passes},
+      {"restricted_likelihood_step", [&] {
+         nlohmann::json st = nlohmann::json::object();
+         for (const auto& [name, d] : r.restricted_step) st[name] = d;
+         return st;
+       }()},
       {"rank", r.rank},
       {"parameters", static_cast<int>(r.correlation.rows())},
       {"condition_number", Finite(r.condition_number)}};

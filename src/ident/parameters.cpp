@@ -208,6 +208,11 @@ void SetValue(const ParameterDef& p, double v, ReplayConfig* c) {
   }
 }
 
+bool IsTurnOnBias(const ParameterDef& p) {
+  const int q = p.quantity / 4;
+  return q == kGyroTurnOn || q == kAccelTurnOn;
+}
+
 double StatedSigma(const ParameterDef& p, const ReplayConfig& c) {
   const int a = p.axis, q = p.quantity / 4, j = p.quantity % 4;
   const auto& cal = c.calibration;

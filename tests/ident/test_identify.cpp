@@ -388,6 +388,37 @@ TEST(IdentWorkflow, ReportedSigmasAreThoseOfAFreshPosteriorAtTheWrittenCalibrati
   EXPECT_NEAR(r->parameters[2].sigma, 0.02, 1e-12);
 }
 
+// Restricted likelihood: with turn-on biases estimated, the joint maximum
+// profiles them out and the GM sigma comes out low (the biases take each
+// run's GM level). The Cox-Reid step integrates them out: it raises the GM
+// sigma (a larger sigma makes the biases less determined, ln det A_bb falls)
+// and re-fits the biases. Without turn-on biases there is no step.
+TEST(IdentWorkflow, RestrictedLikelihoodStepRaisesTheDriftSigmaWhenBiasesAreEstimated) {
+  replay::ReplayConfig c = test::ConfigFor();
+  auto run = [&](const std::vector<std::string>& names) {
+    auto p = BindParameters(names, c);
+    EXPECT_TRUE(p.ok());
+    solvers::IdentifyOptions o;
+    o.nlopt.max_evaluations = 12;
+    o.ceres.max_iterations = 3;
+    auto r = solvers::Identify({Case(c)}, {}, *p, o);
+    EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.error().ToString());
+    return std::move(*r);
+  };
+  const auto with = run({"accel.all.bias_sigma_ug", "accel.x.turn_on_bias_ug", "accel.y.turn_on_bias_ug",
+                         "accel.z.turn_on_bias_ug"});
+  double d_sigma = 0;
+  bool biases_moved = false;
+  for (const auto& [name, d] : with.restricted_step) {
+    if (name == "accel.all.bias_sigma_ug") d_sigma = d;
+    if (name.find("turn_on_bias") != std::string::npos && d != 0.0) biases_moved = true;
+  }
+  EXPECT_GT(d_sigma, 0.0);
+  EXPECT_TRUE(biases_moved);
+  const auto without = run({"accel.all.bias_sigma_ug", "gyro.z.scale_factor_ppm"});
+  EXPECT_TRUE(without.restricted_step.empty());
+}
+
 TEST(IdentWorkflow, OutputsAreBitwiseIdenticalAcrossThreadCounts) {
   const std::vector<std::string> names = {"gnss.all.sigma_scale", "gyro.z.scale_factor_ppm"};
   // One round with a small budget: both stages, the posterior and the scores

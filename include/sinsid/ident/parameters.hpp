@@ -60,6 +60,9 @@ double GetValue(const ParameterDef& p, const replay::ReplayConfig& c);
 /// Set the value (edge unit; "all" sets the three axes).
 void SetValue(const ParameterDef& p, double value, replay::ReplayConfig* c);
 
+/// True for the turn-on bias quantities (gyro/accel *.turn_on_bias_*).
+bool IsTurnOnBias(const ParameterDef& p);
+
 /// Stated 1-sigma of the factory value in `c` (calibration KEY_sigma; edge
 /// unit), or < 0 when the config states none (or the quantity has no such key).
 double StatedSigma(const ParameterDef& p, const replay::ReplayConfig& c);

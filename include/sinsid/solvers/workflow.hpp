@@ -63,6 +63,12 @@ struct IdentifyOptions {
   /// epochs, exceeds the Fisher information (errors the model does not have).
   bool robust_covariance = true;
   int hac_lag_epochs = 60;
+  /// auto: after the joint stage, one restricted-likelihood (Cox-Reid) step
+  /// of the stochastic parameters with the turn-on biases integrated out
+  /// (solvers/workflow.cpp RestrictedLikelihoodStep); its difference step in
+  /// solver units.
+  bool restricted_likelihood = true;
+  double restricted_likelihood_step = 0.05;
   const std::atomic<bool>* stop = nullptr;
   ProgressFn progress;
 };
@@ -120,7 +126,10 @@ struct IdentifyResult {
   Eigen::MatrixXd correlation;
   int rank = 0;
   double condition_number = 0;
-  int hold_passes = 0;  ///< posteriors computed (1 + re-solves after holding)
+  int hold_passes = 0;  ///< posteriors computed
+  /// The restricted-likelihood step applied after the joint stage (label,
+  /// change in the edge unit), empty when none.
+  std::vector<std::pair<std::string, double>> restricted_step;
   std::vector<StageResult> stages;
   std::vector<DriveMetrics> before, after;
   std::vector<DriveMetrics> holdout_before, holdout_after;
