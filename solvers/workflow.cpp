@@ -308,6 +308,7 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
   constexpr double kInf = std::numeric_limits<double>::infinity();
   std::vector<bool> held(params.size(), false);
   std::vector<std::string> reason(params.size());
+  std::vector<bool> at_bound(params.size(), false);
   std::vector<double> estimate_when_held;  // per coordinate
   std::optional<Problem> full;
   ident::Posterior post;
@@ -395,6 +396,7 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
       }
       if (why.empty()) continue;
       held[j] = true;
+      at_bound[j] = why.find(" bound") != std::string::npos && why.rfind("estimate ", 0) == 0;
       reason[j] = why;
       newly_held = true;
       for (int i = 0; i < full->num_parameters(); ++i) {
@@ -447,7 +449,7 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
     pr.joint_sigma = post.joint_sigma[i];
     pr.information_gain = post.information_gain[i];
     pr.model_error_factor = post.model_error_factor.size() ? post.model_error_factor[i] : 1.0;
-    pr.at_bound = reason[co.parameter].find(" bound") != std::string::npos;
+    pr.at_bound = at_bound[co.parameter];
     if (q.prior) {
       pr.prior_source = q.prior->source;
       pr.prior_value = q.prior->value;

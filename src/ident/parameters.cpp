@@ -341,8 +341,7 @@ Expected<std::vector<std::string>> ExpandParameterList(const std::string& list) 
   return out;
 }
 
-Expected<std::vector<Parameter>> BindParameters(const std::vector<std::string>& names, const ReplayConfig& start,
-                                                int drives) {
+Expected<std::vector<Parameter>> BindParameters(const std::vector<std::string>& names, const ReplayConfig& start) {
   std::vector<Parameter> out;
   for (const std::string& n : names) {
     const size_t c = n.find(':');
@@ -356,7 +355,6 @@ Expected<std::vector<Parameter>> BindParameters(const std::vector<std::string>& 
     // stationary sigma^2 of the model evaluated), which the likelihood
     // marginalizes; a free per-drive turn-on bias would take that level out of
     // every run and bias the GM sigma low (docs/identification.md section 4).
-    (void)drives;
     p.per_drive = suffix == ":per_drive";
     p.factory = GetValue(p.def, start);
     if (!std::isfinite(p.factory) || (p.def.transform == Transform::kLog && !(p.factory > 0))) {

@@ -22,6 +22,17 @@ Expected<Vec3> ReadVec3(const nlohmann::json& j, const std::string& key, const s
   return out;
 }
 
+// "i_j_arcsec" -> (row i, column j), i != j; false for any other key.
+bool MisalignmentIndex(const std::string& key, int* row, int* col) {
+  for (int i = 0; i < 3; ++i)
+    for (int k = 0; k < 3; ++k)
+      if (i != k && key == std::string(kAx[i]) + "_" + kAx[k] + "_arcsec") {
+        *row = i, *col = k;
+        return true;
+      }
+  return false;
+}
+
 }  // namespace
 
 Mat3 TriadCalibration::K(double T) const {
@@ -122,10 +133,9 @@ Expected<TriadCalibration> TriadFromJson(const nlohmann::json& j, TriadKind kind
     if (!m.is_object()) return BadInput(where, 0, "misalignment_arcsec", "expected an object of i_j_arcsec keys");
     for (const auto& [key, val] : m.items()) {
       int row = -1, col = -1;
-      for (int i = 0; i < 3; ++i)
-        for (int k = 0; k < 3; ++k)
-          if (i != k && key == std::string(kAx[i]) + "_" + kAx[k] + "_arcsec") row = i, col = k;
-      if (row < 0) return BadInput(where, 0, "misalignment_arcsec." + key, "unknown key (expected e.g. x_y_arcsec)");
+      if (!MisalignmentIndex(key, &row, &col)) {
+        return BadInput(where, 0, "misalignment_arcsec." + key, "unknown key (expected e.g. x_y_arcsec)");
+      }
       if (!val.is_number()) return BadInput(where, 0, "misalignment_arcsec." + key, "expected a number");
       c.misalignment(row, col) = val.get<double>() * kArcsecToRad;
     }
@@ -150,10 +160,9 @@ Expected<TriadCalibration> TriadFromJson(const nlohmann::json& j, TriadKind kind
     if (!m.is_object()) return BadInput(where, 0, "misalignment_arcsec_sigma", "expected an object of i_j_arcsec keys");
     for (const auto& [key, val] : m.items()) {
       int row = -1, col = -1;
-      for (int i = 0; i < 3; ++i)
-        for (int k = 0; k < 3; ++k)
-          if (i != k && key == std::string(kAx[i]) + "_" + kAx[k] + "_arcsec") row = i, col = k;
-      if (row < 0) return BadInput(where, 0, "misalignment_arcsec_sigma." + key, "unknown key (expected e.g. x_y_arcsec)");
+      if (!MisalignmentIndex(key, &row, &col)) {
+        return BadInput(where, 0, "misalignment_arcsec_sigma." + key, "unknown key (expected e.g. x_y_arcsec)");
+      }
       if (!val.is_number() || !(val.get<double>() >= 0)) {
         return BadInput(where, 0, "misalignment_arcsec_sigma." + key, "expected a sigma >= 0");
       }

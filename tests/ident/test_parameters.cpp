@@ -95,8 +95,8 @@ TEST(Parameters, PerDriveOnlyWhenAskedAndEveryParameterHasAPrior) {
   auto l = ExpandParameterList("gyro.x.turn_on_bias_deg_per_h:per_drive,accel.y.turn_on_bias_ug:shared,"
                                "gyro.z.scale_factor_ppm,gyro.x.scale_factor_ppm,gm");
   ASSERT_TRUE(l.ok());
-  auto one = BindParameters(*l, c, 1);
-  auto two = BindParameters(*l, c, 2);
+  auto one = BindParameters(*l, c);
+  auto two = BindParameters(*l, c);
   ASSERT_TRUE(one.ok() && two.ok());
   EXPECT_TRUE((*one)[0].per_drive);  // one coordinate on a single drive (Problem::Create)
   EXPECT_TRUE((*two)[0].per_drive);

@@ -127,7 +127,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
       ctx.config_sha256 = Sha256Hex(replay::ToJson(cfg).dump());
       auto names = ident::ExpandParameterList(a->params);
       if (!names) return Fail(names.error());
-      auto params = ident::BindParameters(*names, cfg, static_cast<int>(a->drives.size()));
+      auto params = ident::BindParameters(*names, cfg);
       if (!params) return Fail(params.error());
       for (const std::string* f : {&a->priors, &a->param_config}) {
         if (f->empty()) continue;

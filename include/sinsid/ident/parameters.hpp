@@ -100,10 +100,9 @@ Expected<std::vector<std::string>> ExpandParameterList(const std::string& list);
 /// Bind names to a starting config: factory = value in `start`, default bounds
 /// (bounds widened to contain the factory value), and a prior around the
 /// factory value: its stated sigma in `start`, else the default prior_sigma.
-/// `drives`: how many drives the problem has (reserved; a parameter is per
-/// drive only when named with ":per_drive").
+/// A parameter is per drive only when named with ":per_drive".
 Expected<std::vector<Parameter>> BindParameters(const std::vector<std::string>& names,
-                                                const replay::ReplayConfig& start, int drives = 1);
+                                                const replay::ReplayConfig& start);
 
 /// JSON overrides of a parameter set: {"NAME": {"lower":..,"upper":..,
 /// "prior": {"value":..,"sigma":..,"source":..}, "per_drive": bool,
