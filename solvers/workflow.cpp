@@ -310,6 +310,9 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
   std::vector<std::string> reason(params.size());
   std::vector<bool> at_bound(params.size(), false);
   std::vector<double> estimate_when_held;  // per coordinate
+  // What the pass that held a parameter saw (the numbers its reason quotes):
+  // written to qa.json for it, so that the fields and the reason agree.
+  std::vector<double> gain_when_held, sigma_when_held;  // per coordinate
   std::optional<Problem> full;
   ident::Posterior post;
   Eigen::VectorXd u;
@@ -320,7 +323,11 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
     if (!fp) return fp.error();
     full.emplace(std::move(*fp));
     u = full->StartPoint();
-    if (estimate_when_held.empty()) estimate_when_held.assign(full->num_parameters(), 0.0);
+    if (estimate_when_held.empty()) {
+      estimate_when_held.assign(full->num_parameters(), 0.0);
+      gain_when_held.assign(full->num_parameters(), 0.0);
+      sigma_when_held.assign(full->num_parameters(), kInf);
+    }
     if (res.interrupted) break;
     const ident::Evaluation at = full->Evaluate(u, true);
     if (!at.ok) return Error{ErrorCode::kNumerical, "identify", 0, "posterior", at.error};
@@ -400,7 +407,10 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
       reason[j] = why;
       newly_held = true;
       for (int i = 0; i < full->num_parameters(); ++i) {
-        if (full->coordinates()[i].parameter == static_cast<int>(j)) estimate_when_held[i] = full->Value(u, i);
+        if (full->coordinates()[i].parameter != static_cast<int>(j)) continue;
+        estimate_when_held[i] = full->Value(u, i);
+        gain_when_held[i] = post.information_gain[i];
+        sigma_when_held[i] = post.sigma[i];
       }
     }
     if (!newly_held) break;
@@ -446,8 +456,8 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
     pr.updated = !held[co.parameter];
     pr.estimate = pr.updated ? full->Value(u, i) : estimate_when_held[i];
     pr.sigma = post.sigma[i];
-    pr.joint_sigma = post.joint_sigma[i];
-    pr.information_gain = post.information_gain[i];
+    pr.joint_sigma = pr.updated ? post.joint_sigma[i] : sigma_when_held[i];
+    pr.information_gain = pr.updated ? post.information_gain[i] : gain_when_held[i];
     pr.model_error_factor = post.model_error_factor.size() ? post.model_error_factor[i] : 1.0;
     pr.at_bound = at_bound[co.parameter];
     if (q.prior) {

@@ -5,30 +5,48 @@
 # default options from a factory config that knows nothing of the unit.
 # Checked against truth/meta.json (the truth of a turn-on bias is the
 # simulator's constant bias, 0; misalignments in sinsid's body-frame
-# convention, docs/identification.md section 1):
-#   - every parameter has a prior and an information gain;
-#   - the gyro z and accelerometer z scale factors are updated (the turns
-#     excite them) and within 3 sigma;
-#   - every updated Gauss-Markov parameter, turn-on bias and scale factor is
-#     within 3 sigma; every held parameter says why. Misalignments are printed,
-#     not checked: gyro z_x comes out 4 sigma off on these data (the one
-#     discrepancy left, docs/identification.md section 7.5);
-#   - the table of all parameters is printed (README, docs/identification.md 7.5).
+# convention, docs/identification.md section 1), twice:
+#   1. the files as published:
+#      - every parameter has a prior and an information gain, every held one
+#        says why;
+#      - the gyro z and accelerometer z scale factors are updated (the turns
+#        excite them) and within 3 sigma;
+#      - every updated Gauss-Markov parameter, turn-on bias and scale factor
+#        is within 3 sigma. Misalignments are printed, not checked: the
+#        simulator's gyro does not integrate to its own reference attitude
+#        (forward Euler on Euler angles, up to 6.8 deg/h in roll-ins), and gyro
+#        z_x absorbs that (4 sigma off; docs/identification.md section 7.5);
+#   2. the same files with only that simulator artifact removed
+#      (gnss_ins_sim_exact_gyro.py: the gyro keeps its noise, bias and K, and
+#      gets the exact rate between consecutive reference attitudes): the same
+#      checks, and every updated parameter, misalignments included, within
+#      3 sigma.
+#   The tables of all parameters are printed (README, docs/identification.md 7.5).
 # Exit 77 (skip) when the data set is absent.
+# Body frame fixed by the accelerometer triad: K' = K (I + [theta x]) to first
+# order, theta chosen so that K'_accel x_y, x_z, y_z vanish.
 set -euo pipefail
 sinsid=$1 data=$2 work=$3
 fl="$data/gnss-ins-sim-flights-public"
 if [[ ! -f "$fl/flight_p1/truth/meta.json" ]]; then echo "SKIP: shared data set absent: $fl"; exit 77; fi
 rm -rf "$work" && mkdir -p "$work"
-for f in p1 p2; do "$sinsid" import gnss-ins-sim "$fl/flight_$f" -o "$work/$f.sdrv" >/dev/null 2>&1; done
+# numpy for the helper (Debian python3-numpy; a pyenv python3 on PATH may lack it)
+py=""
+for c in python3 /usr/bin/python3; do "$c" -c "import numpy" 2>/dev/null && { py=$c; break; }; done
+[[ -n "$py" ]] || { echo "FAIL: no python3 with numpy (Debian python3-numpy, scripts/setup.sh)"; exit 1; }
+for f in p1 p2; do
+  "$sinsid" import gnss-ins-sim "$fl/flight_$f" -o "$work/$f.sdrv" >/dev/null 2>&1
+  "$py" "$(dirname "$0")/gnss_ins_sim_exact_gyro.py" "$fl/flight_$f" "$work/exact_$f"
+  "$sinsid" import gnss-ins-sim "$work/exact_$f" -o "$work/exact_$f.sdrv" >/dev/null 2>&1
+done
 cat > "$work/factory.json" <<'JSON'
 {"comment": "gnss-ins-sim flights: no calibration known, the replay's default noise model",
  "timing": {"coarse_start_s": 0, "fine_start_s": 60, "navigation_start_s": 300}}
 JSON
-"$sinsid" identify "$work/p1.sdrv" "$work/p2.sdrv" --config "$work/factory.json" -q -o "$work/out"
-python3 - "$fl" "$work/out" <<'PY'
+check() {  # $1: identify output folder, $2: 1 = misalignments checked too
+python3 - "$fl" "$1" "$2" <<'PY'
 import json, math, sys
-fl, out = sys.argv[1:3]
+fl, out, strict = sys.argv[1], sys.argv[2], sys.argv[3] == "1"
 q = json.load(open(out + "/qa.json"))
 m = json.load(open(fl + "/flight_p1/truth/meta.json"))
 e = m["imu_err_sim_units"]
@@ -56,7 +74,7 @@ for p in q["parameters"]:
         log = n.endswith("_tau_s") or "_sigma_" in n
         z = math.log(p["estimate"] / t) / (p["sigma"] / p["estimate"]) if log else (p["estimate"] - t) / p["sigma"]
         rows.append(f"{p['name']:44s} truth {t:10.4g}  {p['estimate']:10.4g} +- {p['sigma']:<9.4g} z {z:+6.2f}  gain {p['information_gain']:.3g}")
-        if "misalignment" not in n and abs(z) > 3:
+        if (strict or "misalignment" not in n) and abs(z) > 3:
             bad.append(p["name"])
     else:
         assert p.get("reason"), f"{p['name']}: held without a reason"
@@ -65,6 +83,15 @@ for p in q["parameters"]:
 print("\n".join(rows))
 for n in ("gyro.z.scale_factor_ppm", "accel.z.scale_factor_ppm"):
     assert by[n]["updated"], f"{n} held: {by[n].get('reason')}"
-assert not bad, f"updated GM parameters / turn-on biases / scale factors beyond 3 sigma of the truth: {bad}"
-print("identify on the gnss-ins-sim flights: ok")
+what = "updated parameters" if strict else "updated GM parameters / turn-on biases / scale factors"
+assert not bad, f"{out}: {what} beyond 3 sigma of the truth: {bad}"
+print(f"{out}: ok ({what} within 3 sigma)")
 PY
+}
+echo "== 1. the flights as published"
+"$sinsid" identify "$work/p1.sdrv" "$work/p2.sdrv" --config "$work/factory.json" -q -o "$work/out"
+check "$work/out" 0
+echo "== 2. the same flights, the simulator's gyro integration artifact removed"
+"$sinsid" identify "$work/exact_p1.sdrv" "$work/exact_p2.sdrv" --config "$work/factory.json" -q -o "$work/out_exact"
+check "$work/out_exact" 1
+echo "identify on the gnss-ins-sim flights: ok"

@@ -1,5 +1,6 @@
 // Identification on simulated truth: the objective, its derivatives, the
 // Fisher information, the Ceres and NLopt paths, held parameters, determinism.
+#include <cstdio>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -382,8 +383,14 @@ TEST(IdentWorkflow, ReportedSigmasAreThoseOfAFreshPosteriorAtTheWrittenCalibrati
       MakePosterior(*fresh, u, LikelihoodFisherInformation(*fresh, at, plus, minus, h), {false, false, true});
   for (int i = 0; i < 3; ++i) {
     EXPECT_NEAR(r->parameters[i].sigma, post.sigma[i], 1e-6 * post.sigma[i]) << r->parameters[i].name;
+  }
+  for (int i = 0; i < 2; ++i) {
     EXPECT_NEAR(r->parameters[i].information_gain, post.information_gain[i], 1e-6 * post.information_gain[i]);
   }
+  // A held parameter reports the gain that held it, the number its reason quotes.
+  char gain[32];
+  std::snprintf(gain, sizeof gain, "information gain %.3g <", r->parameters[2].information_gain);
+  EXPECT_NE(r->parameters[2].reason.find(gain), std::string::npos) << r->parameters[2].reason;
   // The written bias is as uncertain as its prior.
   EXPECT_NEAR(r->parameters[2].sigma, 0.02, 1e-12);
 }
