@@ -98,19 +98,24 @@ Status ExportKfGins(const Drive& drive, const std::string& prefix, bool overwrit
                         "position standard deviation unknown; KF-GINS needs it to weight the fix");
       }
       internal::AppendSecondsNs(&gtext, g.t_ns - t0_ns);
-      const double vals[13] = {0,
-                               g.lat_rad * kRadToDeg,
-                               g.lon_rad * kRadToDeg,
-                               g.h_m,
-                               g.sigma_pos_enu_m.y(),  // ENU -> N, E, D
-                               g.sigma_pos_enu_m.x(),
-                               g.sigma_pos_enu_m.z(),
-                               g.v_enu_mps.y(),
-                               g.v_enu_mps.x(),
-                               -g.v_enu_mps.z(),
-                               g.sigma_vel_enu_mps.y(),
-                               g.sigma_vel_enu_mps.x(),
-                               g.sigma_vel_enu_mps.z()};
+      // KF-GINS's column order (gnssfileloader.h): with 13 columns the
+      // velocity comes before the standard deviations.
+      const double pos_std_ned[3] = {g.sigma_pos_enu_m.y(), g.sigma_pos_enu_m.x(), g.sigma_pos_enu_m.z()};
+      const double vals13[13] = {0,
+                                 g.lat_rad * kRadToDeg,
+                                 g.lon_rad * kRadToDeg,
+                                 g.h_m,
+                                 g.v_enu_mps.y(),  // ENU -> N, E, D
+                                 g.v_enu_mps.x(),
+                                 -g.v_enu_mps.z(),
+                                 pos_std_ned[0],
+                                 pos_std_ned[1],
+                                 pos_std_ned[2],
+                                 g.sigma_vel_enu_mps.y(),
+                                 g.sigma_vel_enu_mps.x(),
+                                 g.sigma_vel_enu_mps.z()};
+      const double vals7[7] = {0, vals13[1], vals13[2], vals13[3], pos_std_ned[0], pos_std_ned[1], pos_std_ned[2]};
+      const double* vals = full ? vals13 : vals7;
       const int n = full ? 13 : 7;
       for (int i = 1; i < n; ++i) {
         gtext.push_back(' ');

@@ -1,7 +1,10 @@
 // KF-GINS text formats (github.com/i2Nav-WHU/KF-GINS, README "Datasets"):
 //   IMU : t [GPS s of week]  dtheta_x,y,z [rad]  dvel_x,y,z [m/s]      (FRD)
-//   GNSS: t  lat [deg]  lon [deg]  h [m]  std_N,E,D [m]
-//         [ vN,vE,vD [m/s]  std_vN,vE,vD [m/s] ]                       (13 columns)
+//   GNSS, 7 columns : t  lat [deg]  lon [deg]  h [m]  std_N,E,D [m]
+//   GNSS, 13 columns: t  lat [deg]  lon [deg]  h [m]  vN,vE,vD [m/s]
+//                     std_N,E,D [m]  std_vN,vE,vD [m/s]
+//   (the 13-column order is KF-GINS's own reader's, src/fileio/gnssfileloader.h:
+//   position std from columns 8-10 when there are 13, velocity first)
 // Whitespace separated, no header.
 #include <string>
 
@@ -13,8 +16,9 @@ namespace internal {
 namespace {
 
 constexpr const char* kImuNames[7] = {"time", "dtheta_x", "dtheta_y", "dtheta_z", "dvel_x", "dvel_y", "dvel_z"};
-constexpr const char* kGnssNames[13] = {"time",   "latitude", "longitude", "height", "std_n",  "std_e", "std_d",
-                                        "vel_n", "vel_e",    "vel_d",     "std_vn", "std_ve", "std_vd"};
+constexpr const char* kGnssNames7[7] = {"time", "latitude", "longitude", "height", "std_n", "std_e", "std_d"};
+constexpr const char* kGnssNames13[13] = {"time",  "latitude", "longitude", "height", "vel_n",  "vel_e", "vel_d",
+                                          "std_n", "std_e",    "std_d",     "std_vn", "std_ve", "std_vd"};
 
 }  // namespace
 
@@ -75,11 +79,12 @@ Status ParseKfGinsGnss(std::string_view text, const std::string& file, const Loa
     const int64_t ln = cur.line_no();
     const size_t n = SplitFields(line, kWhitespace, f, 14);
     if (n_cols == 0) n_cols = (n >= 13) ? 13 : 7;
+    const char* const* names = n_cols == 13 ? kGnssNames13 : kGnssNames7;
     Status s;
     if (n != n_cols) {
-      s = ColumnCountError(file, ln, n, n_cols, kGnssNames, cur.unterminated());
+      s = ColumnCountError(file, ln, n, n_cols, names, cur.unterminated());
     } else {
-      s = ParseNumbers(f, n, kGnssNames, file, ln, v);
+      s = ParseNumbers(f, n, names, file, ln, v);
     }
     GnssEpoch g;
     if (s) {
@@ -87,11 +92,13 @@ Status ParseKfGinsGnss(std::string_view text, const std::string& file, const Loa
       g.lat_rad = v[1] * kDegToRad;
       g.lon_rad = v[2] * kDegToRad;
       g.h_m = v[3];
-      g.sigma_pos_enu_m = Vec3(v[5], v[4], v[6]);  // std N, E, D -> E, N, U
       if (n_cols == 13) {
         g.has_velocity = true;
-        g.v_enu_mps = Vec3(v[8], v[7], -v[9]);     // NED -> ENU
+        g.v_enu_mps = Vec3(v[5], v[4], -v[6]);        // NED -> ENU
+        g.sigma_pos_enu_m = Vec3(v[8], v[7], v[9]);   // std N, E, D -> E, N, U
         g.sigma_vel_enu_mps = Vec3(v[11], v[10], v[12]);
+      } else {
+        g.sigma_pos_enu_m = Vec3(v[5], v[4], v[6]);
       }
       s = checker.Check(g, file, ln);
     }

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <random>
 #include <string>
+#include <vector>
 
 #include "common/test_paths.hpp"
 #include "io/text_parse.hpp"
@@ -55,14 +56,52 @@ TEST(ImportKfGins, ReadsIncrementsAndConvertsGnssToEnu) {
   const GnssEpoch& g = d.gnss[0];
   EXPECT_DOUBLE_EQ(g.lat_rad, 30.5 * kDegToRad);
   EXPECT_TRUE(g.has_velocity);
-  EXPECT_EQ(g.v_enu_mps, Vec3(2.0, 1.0, -3.0));            // NED -> ENU
-  EXPECT_EQ(g.sigma_pos_enu_m, Vec3(0.2, 0.1, 0.3));        // std N E D -> E N U
+  // 13 columns in KF-GINS's order: velocity (cols 5-7) before the std (8-10).
+  EXPECT_EQ(g.v_enu_mps, Vec3(0.2, 0.1, -0.3));             // NED -> ENU
+  EXPECT_EQ(g.sigma_pos_enu_m, Vec3(2.0, 1.0, 3.0));        // std N E D -> E N U
   EXPECT_EQ(g.sigma_vel_enu_mps, Vec3(0.02, 0.01, 0.03));
   EXPECT_EQ(d.meta.time_base, "gpst_sow");
   EXPECT_EQ(d.meta.importer, "kf-gins");
   ASSERT_EQ(d.meta.sources.size(), 2u);
   EXPECT_EQ(d.meta.sources[0].role, "imu");
   EXPECT_EQ(d.meta.sources[0].sha256.size(), 64u);
+}
+
+// KF-GINS's reader (src/fileio/gnssfileloader.h) takes the position std from
+// columns 8-10 of a 13-column file and from 5-7 of a 7-column one. The fixture
+// is written in that order (an RTK fix at 10 m/s: std of cm, velocity of m/s),
+// so a reader with the std before the velocity sees 10 m "std" and cm/s speeds.
+TEST(ImportKfGins, ThirteenColumnFileInKfGinsOrder) {
+  const auto dir = test::ScratchDir("kfgins_13col_order");
+  const auto imu = Write(dir, "imu.txt", "1000.00 0 0 0 0 0 -0.098\n1000.01 0 0 0 0 0 -0.098\n");
+  // t lat lon h | vN vE vD | std_N std_E std_D | std_vN std_vE std_vD
+  const auto gnss13 = Write(dir, "gnss13.txt",
+                            "1000.0 30.4446 114.4718 21.3 7.071 -7.071 0.05 0.012 0.011 0.025 0.021 0.022 0.041\n");
+  // The same fix in 7 columns: t lat lon h | std_N std_E std_D
+  const auto gnss7 = Write(dir, "gnss7.txt", "1000.0 30.4446 114.4718 21.3 0.012 0.011 0.025\n");
+  auto r13 = ImportKfGins(imu, gnss13, {});
+  auto r7 = ImportKfGins(imu, gnss7, {});
+  ASSERT_TRUE(r13.ok()) << r13.error().ToString();
+  ASSERT_TRUE(r7.ok()) << r7.error().ToString();
+  const GnssEpoch &a = r13->drive.gnss.at(0), &b = r7->drive.gnss.at(0);
+  EXPECT_EQ(a.sigma_pos_enu_m, Vec3(0.011, 0.012, 0.025));
+  EXPECT_EQ(a.sigma_pos_enu_m, b.sigma_pos_enu_m);  // both readers of KF-GINS agree
+  EXPECT_EQ(a.v_enu_mps, Vec3(-7.071, 7.071, -0.05));
+  EXPECT_EQ(a.sigma_vel_enu_mps, Vec3(0.022, 0.021, 0.041));
+  EXPECT_FALSE(b.has_velocity);
+  // Exported again with velocity: the file has KF-GINS's column order.
+  Drive d = r13->drive;
+  const std::string prefix = (dir / "again").string();
+  ASSERT_TRUE(ExportKfGins(d, prefix, false).ok());
+  std::ifstream in(prefix + "_gnss.txt");
+  std::vector<double> cols;
+  for (double x; in >> x;) cols.push_back(x);
+  ASSERT_EQ(cols.size(), 13u);
+  EXPECT_DOUBLE_EQ(cols[4], 7.071);   // vN
+  EXPECT_DOUBLE_EQ(cols[6], 0.05);    // vD
+  EXPECT_DOUBLE_EQ(cols[7], 0.012);   // std_N
+  EXPECT_DOUBLE_EQ(cols[9], 0.025);   // std_D
+  EXPECT_DOUBLE_EQ(cols[12], 0.041);  // std_vD
 }
 
 TEST(ImportKfGins, StrictFailsAtFirstBadRecordTolerantSkipsIt) {

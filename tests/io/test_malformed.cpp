@@ -49,7 +49,7 @@ std::vector<Case> Cases() {
       {"kf-gins", {"kfg_imu_crlf_ok.txt", "kfg_gnss_negative_std.txt"},
        {"kfg_gnss_negative_std.txt:2:", "'sigma_pos_n'", "invalid standard deviation"}, true},
       {"kf-gins", {"kfg_imu_crlf_ok.txt", "kfg_gnss_mixed_columns.txt"},
-       {"kfg_gnss_mixed_columns.txt:2:", "'vel_n'", "truncated record: 7 of 13"}, true},
+       {"kfg_gnss_mixed_columns.txt:2:", "'std_n'", "truncated record: 7 of 13"}, true},
       {"kf-gins", {"kfg_imu_crlf_ok.txt", "kfg_gnss_height_absurd.txt"},
        {"kfg_gnss_height_absurd.txt:2:", "'height'", "absurd height"}, true},
       {"kf-gins", {"kfg_imu_crlf_ok.txt", "kfg_gnss_velocity_absurd.txt"},
