@@ -98,6 +98,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
 
   auto pp = sensor::PrimaryProcessor::Create(c.primary, sensor::ImuStreamInfo::FromDrive(d), c.calibration);
   if (!pp) return pp.error();
+  out->imu_rate = pp->rates();
 
   // Initial position: the initial-alignment position (PIA), else the first fix.
   io::GeodeticPosition pia;

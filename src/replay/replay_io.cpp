@@ -202,6 +202,9 @@ Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const 
   s["schema"] = "sinsid-replay-summary/1";
   s["drive"] = {{"name", drive.meta.name}, {"content_sha256", io::DriveContentSha256(drive)},
                 {"imu_records", drive.imu.records.size()}, {"gnss_epochs", drive.gnss.size()}};
+  s["imu_rate"] = {{"measured_hz", r.imu_rate.measured_hz}, {"nominal_hz", r.imu_rate.nominal_hz},
+                   {"decimation", r.imu_rate.decimation}, {"nav_rate_hz", r.imu_rate.nav_rate_hz},
+                   {"nav_rate", r.imu_rate.auto_rate ? "auto" : "config"}};
   s["alignment"] = {{"coarse_heading_deg", r.alignment.coarse_heading_deg},
                     {"coarse_pitch_deg", r.alignment.coarse_pitch_deg},
                     {"coarse_roll_deg", r.alignment.coarse_roll_deg},

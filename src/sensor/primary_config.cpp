@@ -87,6 +87,18 @@ class Section {
     }
     err_ = BadInput(where_, 0, Key(k), "unknown value '" + s + "' (expected one of: " + allowed + ")");
   }
+  /// A rate > 0, or the string "auto" (stored as 0).
+  void RateOrAuto(const char* k, double* out) {
+    known_.push_back(k);
+    if (err_ || !j_.contains(k)) return;
+    const json& v = j_[k];
+    if (v.is_string() && v.get<std::string>() == "auto") { *out = 0.0; return; }
+    if (!v.is_number() || !std::isfinite(v.get<double>()) || !(v.get<double>() > 0.0)) {
+      err_ = BadInput(where_, 0, Key(k), "expected a rate > 0 or \"auto\"");
+      return;
+    }
+    *out = v.get<double>();
+  }
   void Known(const char* k) { known_.push_back(k); }
   [[nodiscard]] std::optional<Error> Finish() {
     if (err_) return err_;
@@ -161,7 +173,10 @@ bool PrimaryProcessingConfig::IsValid(std::string* why) const {
   if (!(smoothing.alpha > 0.0 && smoothing.alpha <= 1.0)) return Fail(why, "smoothing.alpha", "must be in (0, 1]");
   if (!(smoothing.q_over_r_level > 0.0)) return Fail(why, "smoothing.q_over_r_level", "must be > 0");
   if (!(smoothing.q_over_r_slope >= 0.0)) return Fail(why, "smoothing.q_over_r_slope", "must be >= 0");
-  if (!(decimation.nav_rate_hz > 0.0)) return Fail(why, "decimation.nav_rate_hz", "must be > 0");
+  if (!(decimation.nav_rate_hz >= 0.0) || !std::isfinite(decimation.nav_rate_hz))
+    return Fail(why, "decimation.nav_rate_hz", "must be > 0 or \"auto\"");
+  if (!(decimation.nominal_rate_tolerance > 0.0 && decimation.nominal_rate_tolerance <= 0.05))
+    return Fail(why, "decimation.nominal_rate_tolerance", "must be in (0, 0.05]");
   if (fault_log.capacity < 0) return Fail(why, "fault_log.capacity", "must be >= 0");
   return true;
 }
@@ -252,7 +267,8 @@ Expected<PrimaryProcessingConfig> PrimaryProcessingConfigFromJson(const json& j,
     s.Bool("apply_to_navigation", &m.apply_to_navigation);
   });
   run("decimation", [&](Section& s) {
-    s.Number("nav_rate_hz", &c.decimation.nav_rate_hz);
+    s.RateOrAuto("nav_rate_hz", &c.decimation.nav_rate_hz);
+    s.Number("nominal_rate_tolerance", &c.decimation.nominal_rate_tolerance);
     s.Enum("rate_integration", kRateIntegrations, &c.decimation.rate_integration);
     s.Enum("coning_sculling", kConingSculling, &c.decimation.coning_sculling);
   });
@@ -319,7 +335,8 @@ json ToJson(const PrimaryProcessingConfig& c) {
                     {"q_over_r_level", m.q_over_r_level},
                     {"q_over_r_slope", m.q_over_r_slope},
                     {"apply_to_navigation", m.apply_to_navigation}};
-  j["decimation"] = {{"nav_rate_hz", c.decimation.nav_rate_hz},
+  j["decimation"] = {{"nav_rate_hz", c.decimation.nav_rate_hz == 0.0 ? json("auto") : json(c.decimation.nav_rate_hz)},
+                     {"nominal_rate_tolerance", c.decimation.nominal_rate_tolerance},
                      {"rate_integration", NameOf(kRateIntegrations, c.decimation.rate_integration)},
                      {"coning_sculling", NameOf(kConingSculling, c.decimation.coning_sculling)}};
   j["fault_log"] = {{"capacity", c.fault_log.capacity}};

@@ -121,6 +121,40 @@ ImuStreamInfo ImuStreamInfo::FromDrive(const io::Drive& drive) {
 }
 
 // ---------------------------------------------------------------------------
+// Rates
+
+Expected<ImuRateResolution> ResolveImuRates(double measured_hz, const PrimaryProcessingConfig::Decimation& d) {
+  if (!(measured_hz > 0.0) || !std::isfinite(measured_hz))
+    return BadInput("imu stream", 0, "raw_rate_hz", "raw sample rate must be > 0");
+  const double tol = d.nominal_rate_tolerance;
+  ImuRateResolution r;
+  r.measured_hz = measured_hz;
+  r.auto_rate = d.nav_rate_hz == 0.0;
+  char buf[400];
+  if (r.auto_rate) {
+    const double whole_hz = std::round(measured_hz);
+    r.nominal_hz = whole_hz >= 1.0 && std::fabs(measured_hz - whole_hz) <= tol * whole_hz ? whole_hz : measured_hz;
+    r.decimation = std::max(1, static_cast<int>(std::lround(r.nominal_hz / 100.0)));
+  } else {
+    const double ratio = measured_hz / d.nav_rate_hz;
+    const double n = std::round(ratio);
+    if (n < 1.0 || std::fabs(ratio - n) > tol * n) {
+      // The nav rates nearest the one asked for that this stream can give.
+      const double lo = std::max(1.0, std::floor(ratio)), hi = std::max(1.0, std::ceil(ratio));
+      std::snprintf(buf, sizeof buf,
+                    "measured IMU rate %.6g Hz is not within %.3g %% of an integer multiple of %.6g Hz; "
+                    "use \"auto\" or a rate near %.6g Hz (every %.0f samples) or %.6g Hz (every %.0f)",
+                    measured_hz, 100.0 * tol, d.nav_rate_hz, measured_hz / lo, lo, measured_hz / hi, hi);
+      return Error{ErrorCode::kBadUsage, "primary processing config", 0, "decimation.nav_rate_hz", buf};
+    }
+    r.decimation = static_cast<int>(n);
+    r.nominal_hz = n * d.nav_rate_hz;
+  }
+  r.nav_rate_hz = r.nominal_hz / r.decimation;
+  return r;
+}
+
+// ---------------------------------------------------------------------------
 // Construction
 
 Expected<PrimaryProcessor> PrimaryProcessor::Create(const PrimaryProcessingConfig& config,
@@ -135,12 +169,8 @@ Expected<PrimaryProcessor> PrimaryProcessor::Create(const PrimaryProcessingConfi
   }
   if (!(stream.raw_rate_hz > 0.0) || !std::isfinite(stream.raw_rate_hz))
     return BadInput("imu stream", 0, "raw_rate_hz", "raw sample rate must be > 0");
-  const double ratio = stream.raw_rate_hz / config.decimation.nav_rate_hz;
-  const double n = std::round(ratio);
-  if (n < 1.0 || std::fabs(ratio - n) > 1e-6 * ratio)
-    return Error{ErrorCode::kBadUsage, where, 0, "decimation.nav_rate_hz",
-                 "raw rate " + std::to_string(stream.raw_rate_hz) +
-                     " Hz is not an integer multiple of the navigation rate"};
+  auto rates = ResolveImuRates(stream.raw_rate_hz, config.decimation);
+  if (!rates) return rates.error();
   for (const auto* tc : {&calibration.gyro, &calibration.accel}) {
     const double det = tc->K(tc->reference_temperature_degC).determinant();
     if (!(std::fabs(det) > 1e-6))
@@ -151,7 +181,7 @@ Expected<PrimaryProcessor> PrimaryProcessor::Create(const PrimaryProcessingConfi
   p.cfg_ = config;
   p.stream_ = stream;
   p.calibration_ = calibration;
-  p.decimation_factor_ = static_cast<int>(n);
+  p.rates_ = *rates;
   p.Init();
   return p;
 }
@@ -1233,7 +1263,7 @@ SINSID_PP_HOT_CLONES bool PrimaryProcessor::Push(const io::ImuRecord& r, const i
   mask_in_interval_ = static_cast<uint8_t>(mask_in_interval_ | mask);
   gap_in_interval_ = gap_in_interval_ || gap;
 
-  if (n_in_interval_ >= static_cast<uint32_t>(decimation_factor_)) {
+  if (n_in_interval_ >= static_cast<uint32_t>(rates_.decimation)) {
     EmitInterval(r.t_ns, out);
     return true;
   }
@@ -1285,7 +1315,7 @@ Status PrimaryProcessor::ProcessSeries(const io::ImuSeries& series, std::vector<
     return BadInput("imu series", 0, "gyro_signal/accel_signal", "differ from the stream the processor was built for");
   Reset();
   out->clear();
-  out->reserve(n / static_cast<size_t>(decimation_factor_) + 2);
+  out->reserve(n / static_cast<size_t>(rates_.decimation) + 2);
   NavIncrement inc;
   const bool has_t = !series.temperature.empty(), has_s = !series.status.empty();
   for (size_t i = 0; i < n; ++i) {

@@ -16,10 +16,9 @@ rm -rf "$work" && mkdir -p "$work"
 grep -q "GNSS merged from" "$work/import.txt"
 "$sinsid" info "$work/walk.sdrv" --json > "$work/info.json"
 # The log's rate is irregular (6 and 9 ms steps, median ~166.6 Hz): the
-# navigation rate is the raw rate (integer decimation factor 1).
-python3 -c 'import json,sys; r=json.load(open(sys.argv[1]))["imu"]["median_rate_hz"]; json.dump({"primary": {"decimation": {"nav_rate_hz": r}}}, open(sys.argv[2], "w"))' \
-  "$work/info.json" "$work/config.json"
-"$sinsid" replay "$work/walk.sdrv" --config "$work/config.json" --outage-every 30:5 -o "$work/replay" 2>"$work/replay.txt"
+# default "auto" navigation rate decimates by sample count at the nominal rate
+# (issue 13), with no rate typed by the user.
+"$sinsid" replay "$work/walk.sdrv" --outage-every 30:5 -o "$work/replay" 2>"$work/replay.txt"
 python3 - "$work/info.json" "$work/replay/summary.json" <<'PY'
 import json, math, sys
 info, s = (json.load(open(p)) for p in sys.argv[1:3])
@@ -27,12 +26,17 @@ text = json.dumps(info)
 # SOURCE.md / README figures: 20 455 IMU records, 536 RTK epochs at 4 Hz.
 imu, gnss = info["imu"]["records"], info["gnss"]["epochs"]
 assert imu == 20455 and gnss == 536, (imu, gnss)
+rate = s["imu_rate"]
+assert abs(rate["measured_hz"] - info["imu"]["median_rate_hz"]) < 1e-6 * rate["measured_hz"], rate
+assert rate["nav_rate"] == "auto" and rate["decimation"] >= 1, rate
+assert abs(rate["nominal_hz"] / rate["measured_hz"] - 1) <= 0.005, rate
 out = s["outages"]
 assert len(out) >= 2, out
 for o in out:
     assert o["gnss_epochs"] >= 15 and math.isfinite(o["end_circular_error_m"]), o
-print("walk: %d IMU records, %d RTK epochs, %d outages of 5 s, end dS vs RTK: %s m" %
-      (imu, gnss, len(out), ", ".join("%.2f" % o["end_circular_error_m"] for o in out)))
+print("walk: %d IMU records (measured %.3f Hz, nominal %g Hz, every %d -> nav %.4g Hz), %d RTK epochs, %d outages of 5 s, end dS vs RTK: %s m" %
+      (imu, rate["measured_hz"], rate["nominal_hz"], rate["decimation"], rate["nav_rate_hz"], gnss, len(out),
+       ", ".join("%.2f" % o["end_circular_error_m"] for o in out)))
 PY
 # Refusals (exit 2, the GNSS file named): a drive that already has GNSS, a time-base mismatch, bad syntax.
 set +e

@@ -4,6 +4,11 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <string>
+#include <tuple>
+#include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "common/test_paths.hpp"
 #include "sinsid/sensor/primary_processing.hpp"
@@ -76,6 +81,86 @@ TEST(PrimaryConfig, ErrorsNameTheKey) {
     EXPECT_EQ(r.error().field, bc.field) << bc.json_text << " -> " << r.error().ToString();
     EXPECT_EQ(r.error().file, "cfg.json");
     EXPECT_EQ(r.error().ExitStatus(), 2);
+  }
+}
+
+// Nominal rates (issue 13): recorded clocks run off nominal; the decimation
+// counts samples at the nominal rate and never asks for 99.974307 Hz.
+TEST(PrimaryConfig, NominalRatesDecimateBySampleCount) {
+  PrimaryProcessingConfig::Decimation d;  // nav_rate_hz "auto"
+  auto r = ResolveImuRates(99.974307, d);  // a car log after its time-tag stretch
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  EXPECT_DOUBLE_EQ(r->measured_hz, 99.974307);
+  EXPECT_DOUBLE_EQ(r->nominal_hz, 100.0);
+  EXPECT_EQ(r->decimation, 1);
+  EXPECT_DOUBLE_EQ(r->nav_rate_hz, 100.0);
+  EXPECT_TRUE(r->auto_rate);
+  for (auto [measured, nominal, n] : {std::tuple{1000.31, 1000.0, 10}, {200.2, 200.0, 2}, {50.0, 50.0, 1},
+                                      {104.0, 104.0, 1}, {400.0, 400.0, 4}}) {
+    auto a = ResolveImuRates(measured, d);
+    ASSERT_TRUE(a.ok());
+    EXPECT_DOUBLE_EQ(a->nominal_hz, nominal) << measured;
+    EXPECT_EQ(a->decimation, n) << measured;
+  }
+  // Far from any whole-Hz rate (1 % off 13 Hz): used as measured.
+  auto far = ResolveImuRates(13.13, d);
+  ASSERT_TRUE(far.ok());
+  EXPECT_DOUBLE_EQ(far->nominal_hz, 13.13);
+  // A stated nav rate: within the tolerance of a multiple it is used...
+  d.nav_rate_hz = 100.0;
+  auto s = ResolveImuRates(999.1, d);
+  ASSERT_TRUE(s.ok());
+  EXPECT_EQ(s->decimation, 10);
+  EXPECT_DOUBLE_EQ(s->nominal_hz, 1000.0);
+  EXPECT_FALSE(s->auto_rate);
+  // ...beyond it the error names the measured rate and what would work.
+  auto bad = ResolveImuRates(104.0, d);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.error().field, "decimation.nav_rate_hz");
+  EXPECT_NE(bad.error().message.find("104 Hz"), std::string::npos) << bad.error().message;
+  EXPECT_NE(bad.error().message.find("auto"), std::string::npos) << bad.error().message;
+  d.nominal_rate_tolerance = 0.05;  // 4 % off: accepted with a wider tolerance
+  EXPECT_TRUE(ResolveImuRates(104.0, d).ok());
+  // JSON: "auto" and a number; 0 and other strings are refused by name.
+  auto ja = PrimaryProcessingConfigFromJson(nlohmann::json::parse(R"({"decimation": {"nav_rate_hz": "auto"}})"), "t");
+  ASSERT_TRUE(ja.ok());
+  EXPECT_EQ(ja->decimation.nav_rate_hz, 0.0);
+  EXPECT_EQ(ToJson(*ja)["decimation"]["nav_rate_hz"], "auto");
+  auto jz = PrimaryProcessingConfigFromJson(nlohmann::json::parse(R"({"decimation": {"nav_rate_hz": 0}})"), "t");
+  ASSERT_FALSE(jz.ok());
+  EXPECT_EQ(jz.error().field, "decimation.nav_rate_hz");
+}
+
+// The processor decimates the off-nominal stream by count and keeps the
+// measured time stamps of every n-th sample.
+TEST(PrimaryConfig, OffNominalStreamKeepsMeasuredTimes) {
+  PrimaryProcessingConfig c;
+  c.robust_filter_enabled = false;
+  c.decimation.nav_rate_hz = 100.0;
+  ImuStreamInfo s;
+  s.raw_rate_hz = 199.9;  // 0.05 % slow clock
+  s.gyro_signal = io::GyroSignal::kAngleIncrement_rad;
+  s.accel_signal = io::AccelSignal::kVelocityIncrement_mps;
+  auto p = PrimaryProcessor::Create(c, s, {});
+  ASSERT_TRUE(p.ok()) << p.error().ToString();
+  EXPECT_EQ(p->decimation_factor(), 2);
+  EXPECT_DOUBLE_EQ(p->rates().measured_hz, 199.9);
+  std::vector<io::ImuRecord> in(21);
+  const TimeNs dt_ns = static_cast<TimeNs>(std::llround(1e9 / 199.9));
+  for (size_t k = 0; k < in.size(); ++k) {
+    in[k].t_ns = 1'000'000'000 + static_cast<TimeNs>(k) * dt_ns;
+    in[k].accel[2] = 9.8 / 199.9;
+  }
+  std::vector<NavIncrement> out;
+  NavIncrement inc;
+  for (const auto& r : in) {
+    if (p->Push(r, nullptr, 0, &inc)) out.push_back(inc);
+  }
+  ASSERT_EQ(out.size(), 10u);  // the first record only initializes
+  for (size_t i = 0; i < out.size(); ++i) {
+    EXPECT_EQ(out[i].increment.t_ns, in[2 * i + 2].t_ns) << i;
+    EXPECT_EQ(out[i].raw_samples, 2u);
+    EXPECT_NEAR(out[i].increment.dt_s, 2.0 * NsToS(dt_ns), 1e-12);
   }
 }
 

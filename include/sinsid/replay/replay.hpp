@@ -136,6 +136,7 @@ struct ReplayResult {
   sensor::FaultCounts fault_counts;
   filter::FilterStats filter_stats;
   AlignmentResult alignment;
+  sensor::ImuRateResolution imu_rate;  ///< measured / nominal IMU rate, decimation
   /// Innovation likelihood: sum of nu' S^-1 nu + ln det S over applied GNSS updates.
   double innovation_objective = 0.0;
   double rms_position_innovation_m = 0.0, rms_velocity_innovation_mps = 0.0;

@@ -177,7 +177,15 @@ struct PrimaryProcessingConfig {
   } smoothing;
 
   struct Decimation {
-    double nav_rate_hz = 100.0;  ///< raw rate / nav rate must be an integer
+    /// Navigation rate. 0 = "auto" (JSON "auto", the default): decimate by
+    /// n = max(1, round(nominal raw rate / 100 Hz)). A number must divide the
+    /// nominal raw rate (ResolveImuRates): recorded clocks run off nominal
+    /// (99.974 Hz after a time-tag stretch), so the nav epochs are every n-th
+    /// sample, stamped with the measured times.
+    double nav_rate_hz = 0.0;
+    /// Relative distance of the measured median rate from its nominal rate
+    /// within which the nominal rate is used (0.5 %).
+    double nominal_rate_tolerance = 0.005;
     RateIntegration rate_integration = RateIntegration::kTrapezoid;
     ConingSculling coning_sculling = ConingSculling::kMultiSamplePrevious;
   } decimation;
@@ -196,6 +204,23 @@ Expected<PrimaryProcessingConfig> PrimaryProcessingConfigFromJson(const nlohmann
                                                                   const std::string& where);
 /// The resolved config with edge units (echo of what was used).
 nlohmann::json ToJson(const PrimaryProcessingConfig& c);
+
+/// How the navigation rate follows from the recorded one (reported in summary.json).
+struct ImuRateResolution {
+  double measured_hz = 0.0;  ///< median rate of the records (or the drive's stated rate)
+  double nominal_hz = 0.0;   ///< the rate the decimation counts in (= measured when none is near)
+  int decimation = 1;        ///< raw samples per navigation epoch
+  double nav_rate_hz = 0.0;  ///< nominal_hz / decimation
+  bool auto_rate = false;    ///< decimation.nav_rate_hz was "auto"
+};
+
+/// Resolve the decimation: nominal raw rate = the whole number of Hz nearest
+/// the measured rate when within decimation.nominal_rate_tolerance of it (else
+/// the measured rate); with a stated nav rate, nominal = n * nav_rate_hz for the
+/// integer n nearest measured / nav_rate_hz, which must lie within the
+/// tolerance. Error (field decimation.nav_rate_hz) names the measured rate and
+/// the nearest rates that would work.
+Expected<ImuRateResolution> ResolveImuRates(double measured_hz, const PrimaryProcessingConfig::Decimation& d);
 
 /// Properties of the recorded stream (from the drive, not from the user config).
 struct ImuStreamInfo {
@@ -342,7 +367,8 @@ class PrimaryProcessor {
   [[nodiscard]] const FaultCounts& fault_counts() const { return counts_; }
   [[nodiscard]] const RawSampleDiagnostic& last_sample() const { return diag_; }
   [[nodiscard]] const PrimaryProcessingConfig& config() const { return cfg_; }
-  [[nodiscard]] int decimation_factor() const { return decimation_factor_; }
+  [[nodiscard]] int decimation_factor() const { return rates_.decimation; }
+  [[nodiscard]] const ImuRateResolution& rates() const { return rates_; }
   /// chi-square(1) threshold on z^2 of the spike test, and the GoF thresholds.
   [[nodiscard]] double spike_threshold_z2() const { return spike_z2_; }
   [[nodiscard]] double gof_chi2_threshold() const { return gof_chi2_thr_; }
@@ -385,7 +411,7 @@ class PrimaryProcessor {
   Mat3 R_b_s_ = Mat3::Identity();
 
   // Constants derived at construction.
-  int decimation_factor_ = 1;
+  ImuRateResolution rates_;
   TimeNs nominal_dt_ns_ = 0;
   TimeNs gap_threshold_ns_ = 0;
   double spike_z2_ = 0.0;
