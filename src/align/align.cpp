@@ -34,6 +34,64 @@ Expected<Quat> CoarseAlign(const Vec3& mean_f_b_mps2, const Vec3& mean_omega_ib_
 }
 
 namespace {
+/// Right-handed orthonormal triad of two non-parallel vectors, first exact.
+Mat3 Triad(const Vec3& a, const Vec3& b) {
+  const Vec3 t1 = a.normalized();
+  const Vec3 t2 = a.cross(b).normalized();
+  Mat3 T;
+  T.col(0) = t1;
+  T.col(1) = t2;
+  T.col(2) = t1.cross(t2);
+  return T;
+}
+}  // namespace
+
+Expected<InMotionAlignment> AlignInMotion(const earth::Ellipsoid& ell, const InMotionWindow& w,
+                                          const InMotionFix& prev, const InMotionFix& cur, double lat_rad,
+                                          double h_m, const Vec3& lever_arm_b_m, double accel_bias_sigma_mps2,
+                                          double accel_vrw_mps_per_sqrt_s, double sideslip_sigma_rad,
+                                          double min_speed_mps) {
+  const double T = cur.t_s - prev.t_s;
+  if (!(T > 0.02 && T <= 3.0) || !(w.dt_s > 0.5 * T))
+    return Error{ErrorCode::kBadInput, "", 0, "in_motion", "GNSS interval not covered by IMU data"};
+  const Vec3 v_mean = 0.5 * (prev.v_enu_mps + cur.v_enu_mps);
+  const double speed_h = std::hypot(cur.v_enu_mps.x(), cur.v_enu_mps.y());
+  if (!(speed_h >= min_speed_mps))
+    return Error{ErrorCode::kBadInput, "", 0, "in_motion", "speed below the course threshold"};
+  const Vec3 omega_ie_n = earth::EarthRate_n(ell, lat_rad);
+  const Vec3 omega_en_n = earth::TransportRate_n(ell, lat_rad, h_m, v_mean);
+  const Vec3 g_n = earth::Gravity_n(ell, lat_rad, h_m);
+  const Vec3 f_n = (cur.v_enu_mps - prev.v_enu_mps) / T + (2.0 * omega_ie_n + omega_en_n).cross(v_mean) - g_n;
+  const Vec3 f_b0 = w.dv_b0_mps / w.dt_s;
+  if (f_n.norm() < 1.0 || f_b0.norm() < 1.0)
+    return Error{ErrorCode::kBadInput, "", 0, "in_motion", "specific force below 1 m/s^2 (free fall?)"};
+  const Vec3 x_b0 = w.C_b0_b.col(0);  // body x at t_k in b0
+  Vec3 v_imu = cur.v_enu_mps;
+  Mat3 R_n_b = Mat3::Identity();
+  // Twice: the antenna velocity v_ant = v_imu + R_n_b (omega_nb_b x l_b) needs the attitude.
+  for (int it = 0; it < 2; ++it) {
+    const Mat3 R_n_b0 = Triad(f_n, v_imu) * Triad(f_b0, x_b0).transpose();
+    R_n_b = R_n_b0 * w.C_b0_b;
+    const Vec3 omega_nb_b = w.last_omega_ib_b_radps - R_n_b.transpose() * (omega_ie_n + omega_en_n);
+    v_imu = cur.v_enu_mps - R_n_b * omega_nb_b.cross(lever_arm_b_m);
+  }
+  InMotionAlignment a;
+  a.q_n_b = Quat(R_n_b).normalized();
+  a.v_enu_mps = v_imu;
+  // Tilt: sigma_f / |f|, sigma_f^2 = b_a^2 + 2 sigma_v^2 / T^2 + VRW^2 / T.
+  const double sf2 = accel_bias_sigma_mps2 * accel_bias_sigma_mps2 +
+                     2.0 * cur.sigma_v_mps * cur.sigma_v_mps / (T * T) +
+                     accel_vrw_mps_per_sqrt_s * accel_vrw_mps_per_sqrt_s / w.dt_s;
+  const double tilt = std::sqrt(sf2) / f_n.norm();
+  // Heading: course noise sigma_v / v_h, the sideslip, and the tilt leaking
+  // into the course through a pitched velocity (small).
+  const double head = std::sqrt(sideslip_sigma_rad * sideslip_sigma_rad +
+                                cur.sigma_v_mps * cur.sigma_v_mps / (speed_h * speed_h) + tilt * tilt);
+  a.att_sigma_rad = Vec3(tilt, tilt, head);
+  return a;
+}
+
+namespace {
 bool Fail(std::string* why, const char* m) {
   if (why) *why = m;
   return false;

@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <optional>
 
 #include "sinsid/align/align.hpp"
 #include "sinsid/earth/earth.hpp"
@@ -110,21 +112,26 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     return BadInput(d.meta.name, 0, "initial_alignment_position", "drive has neither an alignment position nor GNSS");
   }
 
-  // Outage windows: explicit plus programmed.
-  std::vector<OutageWindow> windows = c.outages;
-  if (c.outage_every_period_s > 0 && c.outage_every_length_s > 0) {
-    const double t_end = NsToS(d.imu.records.back().t_ns);
-    for (double s = NsToS(tm.nav_ns) + c.outage_every_period_s; s + c.outage_every_length_s <= t_end;
-         s += c.outage_every_period_s) {
-      windows.push_back({s, c.outage_every_length_s});
+  // Outage windows: explicit plus programmed, the programmed ones counted from
+  // the start of navigation (known before the loop for a static alignment,
+  // found in it for an in-motion one).
+  std::vector<OutageWindow> windows;
+  auto program_outages = [&](TimeNs nav_start_ns) {
+    windows = c.outages;
+    if (c.outage_every_period_s > 0 && c.outage_every_length_s > 0) {
+      const double t_end = NsToS(d.imu.records.back().t_ns);
+      for (double s = NsToS(nav_start_ns) + c.outage_every_period_s; s + c.outage_every_length_s <= t_end;
+           s += c.outage_every_period_s) {
+        windows.push_back({s, c.outage_every_length_s});
+      }
     }
-  }
-  std::sort(windows.begin(), windows.end(), [](auto& a, auto& b) { return a.start_s < b.start_s; });
-  out->outages.resize(windows.size());
-  for (size_t i = 0; i < windows.size(); ++i) {
-    out->outages[i].start_s = windows[i].start_s;
-    out->outages[i].length_s = windows[i].length_s;
-  }
+    std::sort(windows.begin(), windows.end(), [](auto& a, auto& b) { return a.start_s < b.start_s; });
+    out->outages.assign(windows.size(), OutageResult{});
+    for (size_t i = 0; i < windows.size(); ++i) {
+      out->outages[i].start_s = windows[i].start_s;
+      out->outages[i].length_s = windows[i].length_s;
+    }
+  };
   ReferenceCursor cursor(ref);
   double truth_h2 = 0.0;
   int64_t truth_n = 0;
@@ -143,7 +150,13 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
   // GNSS epoch k on the IMU time base (ReplayConfig::gnss_time_offset_s).
   auto gnss_t_ns = [&](size_t k) { return d.gnss[k].t_ns + gnss_offset_ns; };
 
-  enum class Phase { kCoarse, kFine, kNav } phase = Phase::kCoarse;
+  enum class Phase { kCoarse, kFine, kMotion, kNav } phase =
+      c.alignment_method == AlignmentMethod::kInMotion ? Phase::kMotion : Phase::kCoarse;
+  out->alignment.method = phase == Phase::kMotion ? "in_motion" : "static";
+  out->alignment.method_reason = c.alignment_method == AlignmentMethod::kAuto ? "" : "configured";
+  align::InMotionWindow motion_win;
+  std::optional<align::InMotionFix> motion_prev;
+  TimeNs nav_start_ns = tm.nav_ns;
   align::StaticAccumulator coarse;
   align::FineAlignConfig fa_cfg;
   fa_cfg.gyro_arw_rad_per_sqrt_s = fcfg.gyro_arw_rad_per_sqrt_s;
@@ -172,6 +185,51 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     *h = e.heading_rad * kRadToDeg, *p = e.pitch_rad * kRadToDeg, *r = e.roll_rad * kRadToDeg;
   };
   // End of the coarse window: TRIAD leveling + gyrocompassing (align::CoarseAlign).
+  // Auto: gyrocompass only at rest and when the gyros resolve Earth rate
+  // within the fine window; else wait for motion. Returns true for static.
+  auto choose_static = [&]() -> bool {
+    char buf[400];
+    double v_max = 0.0;
+    int n_fix = 0;
+    for (size_t k = 0; k < d.gnss.size(); ++k) {
+      const TimeNs tg = gnss_t_ns(k);
+      if (tg <= tm.coarse_ns || tg > tm.fine_ns || !d.gnss[k].has_velocity) continue;
+      v_max = std::max(v_max, std::hypot(d.gnss[k].v_enu_mps.x(), d.gnss[k].v_enu_mps.y()));
+      ++n_fix;
+    }
+    const double f_std = coarse.f_std_mps2(), w_std = coarse.omega_std_radps();
+    const double g_dev = std::abs(coarse.mean_f_b_mps2().norm() - earth::Gravity_n(ell, pia.lat_rad, pia.h_m).norm());
+    if ((n_fix > 0 && v_max > c.auto_static_speed_mps) || f_std > c.auto_static_f_std_mps2 ||
+        w_std > c.auto_static_omega_std_radps || g_dev > 0.3) {
+      std::snprintf(buf, sizeof buf,
+                    "in_motion: the coarse window is not at rest (GNSS speed up to %.3g m/s over %d fixes, "
+                    "f_b std %.3g m/s^2, omega std %.3g deg/s, |f| - g %.3g m/s^2)",
+                    v_max, n_fix, f_std, w_std * kRadToDeg, g_dev);
+      out->alignment.method_reason = buf;
+      return false;
+    }
+    // Gyrocompassing: heading error = eps_E / (Omega_ie cos lat) (Titterton & Weston 10.2.1).
+    const double T_fine_s = std::max(1.0, NsToS(tm.nav_ns - tm.fine_ns));
+    const double drift = fcfg.gyro_bias.sigma.maxCoeff(), arw = fcfg.gyro_arw_rad_per_sqrt_s.maxCoeff();
+    const double omega_h = ell.omega_ie_radps * std::cos(pia.lat_rad);
+    const double sigma_head = std::sqrt(drift * drift + arw * arw / T_fine_s) / std::max(omega_h, 1e-12);
+    if (!(sigma_head <= c.auto_max_gyrocompass_heading_sigma_rad)) {
+      std::snprintf(buf, sizeof buf,
+                    "in_motion: gyrocompassing would give a heading sigma of %.3g deg (drift sigma %.3g deg/h, "
+                    "ARW %.3g deg/sqrt(h) over %.0f s, horizontal Earth rate %.3g deg/h) > %.3g deg",
+                    sigma_head * kRadToDeg, drift / kDegPerHToRadPerS, arw * kRadToDeg * 60.0, T_fine_s,
+                    omega_h / kDegPerHToRadPerS, c.auto_max_gyrocompass_heading_sigma_rad * kRadToDeg);
+      out->alignment.method_reason = buf;
+      return false;
+    }
+    std::snprintf(buf, sizeof buf,
+                  "static: at rest (f_b std %.3g m/s^2, omega std %.3g deg/s%s) and gyrocompassing resolves the "
+                  "heading to %.3g deg",
+                  f_std, w_std * kRadToDeg, n_fix ? ", GNSS speed below the threshold" : ", no GNSS velocity",
+                  sigma_head * kRadToDeg);
+    out->alignment.method_reason = buf;
+    return true;
+  };
   auto end_coarse = [&]() -> Status {
     if (coarse.sum_dt_s <= 0) return BadInput(d.meta.name, 0, "timing", "coarse-alignment window holds no IMU data");
     auto q = align::CoarseAlign(coarse.mean_f_b_mps2(), coarse.mean_omega_ib_b_radps(), pia.lat_rad);
@@ -181,13 +239,45 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
   };
   // Start of navigation: the fine-alignment attitude, drifts, biases and their
   // covariance initialise the mechanization and the navigation filter.
-  auto start_navigation = [&](TimeNs t_ns) -> Status {
+  // The alignment's own 1-sigma of heading, pitch, roll from the attitude
+  // error covariance (E, N, U; small angles): heading = Up, roll / pitch =
+  // the tilt about body x / y.
+  auto attitude_sigmas = [&](const Mat3& P_att_n, const Quat& q_n_b) {
+    const Mat3 R = q_n_b.toRotationMatrix();
+    Mat3 P_tilt = P_att_n;
+    P_tilt.row(2).setZero();
+    P_tilt.col(2).setZero();
+    const Mat3 P_b = R.transpose() * P_tilt * R;
+    out->alignment.heading_sigma_deg = std::sqrt(std::max(0.0, P_att_n(2, 2))) * kRadToDeg;
+    out->alignment.roll_sigma_deg = std::sqrt(std::max(0.0, P_b(0, 0))) * kRadToDeg;
+    out->alignment.pitch_sigma_deg = std::sqrt(std::max(0.0, P_b(1, 1))) * kRadToDeg;
+  };
+  // Navigation starts from the fine alignment (static) or from an in-motion
+  // alignment (attitude, velocity, position and their sigmas given).
+  struct NavInit {
+    bool in_motion = false;
+    align::InMotionAlignment a;
+    io::GeodeticPosition p;
+    Vec3 sigma_pos_enu_m = Vec3::Zero(), sigma_vel_enu_mps = Vec3::Zero();
+  };
+  auto start_navigation = [&](TimeNs t_ns, const NavInit& init) -> Status {
     nav.t_ns = t_ns;
-    nav.q_n_b = fine.q_n_b();
-    nav.v_n_mps.setZero();
-    nav.lat_rad = pia.lat_rad;
-    nav.lon_rad = pia.lon_rad;
-    nav.h_m = pia.h_m;
+    if (init.in_motion) {
+      nav.q_n_b = init.a.q_n_b;
+      nav.v_n_mps = init.a.v_enu_mps;
+      nav.lat_rad = init.p.lat_rad;
+      nav.lon_rad = init.p.lon_rad;
+      nav.h_m = init.p.h_m;
+    } else {
+      nav.q_n_b = fine.q_n_b();
+      nav.v_n_mps.setZero();
+      nav.lat_rad = pia.lat_rad;
+      nav.lon_rad = pia.lon_rad;
+      nav.h_m = pia.h_m;
+    }
+    nav_start_ns = init.in_motion ? t_ns : tm.nav_ns;
+    next_out_ns = nav_start_ns;
+    program_outages(nav_start_ns);
     euler_deg(nav.q_n_b, &out->alignment.heading_deg, &out->alignment.pitch_deg, &out->alignment.roll_deg);
     if (ref != nullptr && ref->q_n_b.size() == ref->t_ns.size() && !ref->t_ns.empty()) {
       // Nearest reference sample to the start of navigation.
@@ -201,13 +291,21 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     }
     const Mat3 R_s_b = fcfg.R_b_s.transpose();
     filter::SensorErrors s0;
-    s0.gyro_bias_radps = R_s_b * fine.gyro_bias_radps();   // FineAlign works in b, the filter in s
-    s0.accel_bias_mps2 = R_s_b * fine.accel_bias_mps2();
+    if (!init.in_motion) {
+      s0.gyro_bias_radps = R_s_b * fine.gyro_bias_radps();   // FineAlign works in b, the filter in s
+      s0.accel_bias_mps2 = R_s_b * fine.accel_bias_mps2();
+    }
     out->alignment.gyro_drift_deg_per_h = s0.gyro_bias_radps / kDegPerHToRadPerS;
     out->alignment.accel_bias_ug = s0.accel_bias_mps2 / kUgToMps2;
     mech.Reset(nav);
-    if (Status s = kf.Reset(fcfg, nav, s0); !s) return s;
-    if (c.fine_alignment && fine.steps() > 0) {
+    filter::EskfConfig cfg0 = fcfg;
+    if (init.in_motion) {  // P0 of attitude, velocity and position from the alignment and the fix
+      cfg0.initial_att_sigma_rad = init.a.att_sigma_rad;
+      cfg0.initial_vel_sigma_enu_mps = init.sigma_vel_enu_mps;
+      cfg0.initial_pos_sigma_enu_m = init.sigma_pos_enu_m;
+    }
+    if (Status s = kf.Reset(cfg0, nav, s0); !s) return s;
+    if (!init.in_motion && c.fine_alignment && fine.steps() > 0) {
       typename Kf::MatN P = kf.P();
       const auto& Pf = fine.P();
       const int idx[3] = {L::kAtt, L::kGyroBias, L::kAccelBias};
@@ -221,6 +319,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
       }
       kf.SetCovariance(P);
     }
+    attitude_sigmas(kf.P().template block<3, 3>(L::kAtt, L::kAtt), nav.q_n_b);
     if (c.output_smoothed) {
       // One step per covariance interval (at least one per navigation epoch).
       const double span_s = std::max(0.0, NsToS(recs.back().t_ns - t_ns));
@@ -285,8 +384,66 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
         coarse.Add(inc);
         continue;
       }
-      if (Status s = end_coarse(); !s) return s;
-      phase = Phase::kFine;
+      if (c.alignment_method == AlignmentMethod::kAuto && !choose_static()) {
+        out->alignment.method = "in_motion";
+        phase = Phase::kMotion;
+      } else {
+        if (Status s = end_coarse(); !s) return s;
+        phase = Phase::kFine;
+      }
+    }
+    if (phase == Phase::kMotion) {
+      // Each GNSS interval [t_k-1, t_k] with both velocities is a candidate;
+      // the first one fast enough aligns, and navigation starts at the end
+      // of the last increment inside it (within half an increment of t_k).
+      bool started = false;
+      while (!started && gi < d.gnss.size() && gnss_t_ns(gi) <= t - SToNs(0.5 * inc.dt_s)) {
+        const io::GnssEpoch& g = d.gnss[gi];
+        std::optional<align::InMotionFix> fx;
+        if (g.has_velocity) {
+          const double sv = g.sigma_vel_enu_mps.head<2>().maxCoeff();
+          fx = align::InMotionFix{g.v_enu_mps, NsToS(gnss_t_ns(gi)), sv > 0 ? sv : 0.1};
+        }
+        // A window shorter than alignment.window_s keeps its start fix and grows
+        // (the acceleration from the velocity difference is then less noisy).
+        if (fx && motion_prev && fx->t_s - motion_prev->t_s < c.in_motion_window_s - 1e-6) {
+          ++gi;
+          continue;
+        }
+        if (fx && motion_prev) {
+          const Vec3 lever = c.lever_arm_override ? c.lever_arm_b_m : d.meta.lever_arm_b_m;
+          auto a = align::AlignInMotion(ell, motion_win, *motion_prev, *fx, g.lat_rad, g.h_m, lever,
+                                        fcfg.accel_bias.sigma.maxCoeff(), fcfg.accel_vrw_mps_per_sqrt_s.maxCoeff(),
+                                        c.in_motion_sideslip_sigma_rad, c.in_motion_min_speed_mps);
+          if (a) {
+            NavInit init;
+            init.in_motion = true;
+            init.a = *a;
+            // IMU position = antenna - R_n_b l_b, moved from t_k to the start epoch.
+            const Vec3 l_n = a->q_n_b * lever;
+            const double dt_s = NsToS(t - SToNs(inc.dt_s) - gnss_t_ns(gi));
+            const earth::Radii r = earth::RadiiOfCurvature(ell, g.lat_rad);
+            const Vec3 d_enu = -l_n + a->v_enu_mps * dt_s;
+            init.p = {g.lat_rad + d_enu.y() / (r.R_meridian_m + g.h_m),
+                      g.lon_rad + d_enu.x() / ((r.R_prime_vertical_m + g.h_m) * std::cos(g.lat_rad)), g.h_m + d_enu.z()};
+            const double sp = g.sigma_pos_enu_m.maxCoeff() > 0 ? g.sigma_pos_enu_m.maxCoeff() : 5.0;
+            init.sigma_pos_enu_m = Vec3::Constant(sp);
+            init.sigma_vel_enu_mps = Vec3::Constant(std::max(fx->sigma_v_mps, 0.05));
+            ++gi;  // this fix initialized the state: not used again as an update
+            if (Status s = start_navigation(t - SToNs(inc.dt_s), init); !s) return s;
+            started = true;
+            break;
+          }
+        }
+        motion_prev = fx;
+        motion_win.Clear();
+        ++gi;
+      }
+      if (!started) {
+        motion_win.Add(inc);
+        continue;
+      }
+      phase = Phase::kNav;
     }
     if (phase == Phase::kFine) {
       if (t <= tm.nav_ns) {
@@ -313,7 +470,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
         while (gi < d.gnss.size() && gnss_t_ns(gi) <= t) ++gi;  // GNSS not used while aligning
         continue;
       }
-      if (Status s = start_navigation(t - SToNs(inc.dt_s)); !s) return s;
+      if (Status s = start_navigation(t - SToNs(inc.dt_s), NavInit{}); !s) return s;
       phase = Phase::kNav;
     }
     kf.corrector().Apply(&inc);
@@ -384,7 +541,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     ReferenceCursor cur(ref);
     double h2 = 0.0;
     int64_t hn = 0;
-    TimeNs next_ns = tm.nav_ns;
+    TimeNs next_ns = nav_start_ns;
     out->nav_smoothed.reserve(out->nav.size() + 16);
     for (size_t k = 0; k < sm.t_ns.size(); ++k) {
       const ins::NavState& st = sm.nav[k];
@@ -431,7 +588,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
   }
   out->faults = pp->fault_log();
   out->fault_counts = pp->fault_counts();
-  out->alignment.navigation_start_s = NsToS(tm.nav_ns);
+  out->alignment.navigation_start_s = NsToS(nav_start_ns);
   return {};
 }
 
@@ -444,6 +601,14 @@ bool ReplayConfig::IsValid(std::string* why) const {
   };
   if (states != 15 && states != 21 && states != 33 && states != 36) return fail("states: must be 15, 21, 33 or 36");
   if (default_coarse_s <= 0) return fail("timing.default_coarse_s: must be > 0");
+  if (!(in_motion_window_s > 0.0 && in_motion_window_s <= 2.0)) return fail("alignment.window_s: must be in (0, 2]");
+  if (!(in_motion_min_speed_mps >= 0.5 && in_motion_min_speed_mps <= 300.0))
+    return fail("alignment.min_speed_mps: must be in [0.5, 300]");
+  if (!(in_motion_sideslip_sigma_rad > 0.0 && in_motion_sideslip_sigma_rad < 0.8))
+    return fail("alignment.sideslip_sigma_deg: must be in (0, 45)");
+  if (!(auto_max_gyrocompass_heading_sigma_rad > 0.0) || !(auto_static_speed_mps > 0.0) ||
+      !(auto_static_f_std_mps2 > 0.0) || !(auto_static_omega_std_radps > 0.0))
+    return fail("alignment: auto thresholds must be > 0");
   if (!std::isfinite(gnss_time_offset_s) || std::abs(gnss_time_offset_s) > 10.0) {
     return fail("timing.gnss_time_offset_s: must be finite, |offset| <= 10 s");
   }

@@ -25,7 +25,7 @@ Expected<ReplayConfig> ReplayConfigFromJson(const nlohmann::json& j, const std::
   if (!j.is_object()) return KeyError(where, "", "config must be a JSON object");
   static const char* kKeys[] = {"calibration", "primary", "filter", "states", "mechanization", "timing",
                                 "outages", "outage_every", "output", "schema", "comment",
-                                "gnss_lever_arm_b_m", "identification"};
+                                "gnss_lever_arm_b_m", "identification", "alignment"};
   for (const auto& [k, v] : j.items()) {
     if (std::find(std::begin(kKeys), std::end(kKeys), k) == std::end(kKeys)) return KeyError(where, k, "unknown key");
   }
@@ -65,6 +65,26 @@ Expected<ReplayConfig> ReplayConfigFromJson(const nlohmann::json& j, const std::
         else if (k == "fine_alignment") c.fine_alignment = v.get<bool>();
         else if (k == "gnss_time_offset_s") c.gnss_time_offset_s = v.get<double>();
         else return KeyError(where, "timing." + k, "unknown key");
+      }
+    }
+    if (j.contains("alignment")) {
+      const auto& a = j["alignment"];
+      if (!a.is_object()) return KeyError(where, "alignment", "expected an object");
+      for (const auto& [k, v] : a.items()) {
+        if (k == "method") {
+          const std::string m = v.get<std::string>();
+          if (m == "static") c.alignment_method = AlignmentMethod::kStatic;
+          else if (m == "in_motion") c.alignment_method = AlignmentMethod::kInMotion;
+          else if (m == "auto") c.alignment_method = AlignmentMethod::kAuto;
+          else return KeyError(where, "alignment.method", "expected static, in_motion or auto");
+        } else if (k == "min_speed_mps") c.in_motion_min_speed_mps = v.get<double>();
+        else if (k == "window_s") c.in_motion_window_s = v.get<double>();
+        else if (k == "sideslip_sigma_deg") c.in_motion_sideslip_sigma_rad = v.get<double>() * kDegToRad;
+        else if (k == "max_gyrocompass_heading_sigma_deg") c.auto_max_gyrocompass_heading_sigma_rad = v.get<double>() * kDegToRad;
+        else if (k == "static_speed_mps") c.auto_static_speed_mps = v.get<double>();
+        else if (k == "static_f_std_mps2") c.auto_static_f_std_mps2 = v.get<double>();
+        else if (k == "static_omega_std_deg_per_s") c.auto_static_omega_std_radps = v.get<double>() * kDegToRad;
+        else return KeyError(where, "alignment." + k, "unknown key");
       }
     }
     if (j.contains("gnss_lever_arm_b_m")) {
@@ -119,6 +139,15 @@ nlohmann::json ToJson(const ReplayConfig& c) {
   j["timing"] = {{"coarse_start_s", c.coarse_start_s}, {"fine_start_s", c.fine_start_s},
                  {"navigation_start_s", c.navigation_start_s}, {"default_coarse_s", c.default_coarse_s},
                  {"fine_alignment", c.fine_alignment}, {"gnss_time_offset_s", c.gnss_time_offset_s}};
+  static const char* kMethods[] = {"static", "in_motion", "auto"};
+  j["alignment"] = {{"method", kMethods[static_cast<int>(c.alignment_method)]},
+                    {"min_speed_mps", c.in_motion_min_speed_mps},
+                    {"window_s", c.in_motion_window_s},
+                    {"sideslip_sigma_deg", c.in_motion_sideslip_sigma_rad * kRadToDeg},
+                    {"max_gyrocompass_heading_sigma_deg", c.auto_max_gyrocompass_heading_sigma_rad * kRadToDeg},
+                    {"static_speed_mps", c.auto_static_speed_mps},
+                    {"static_f_std_mps2", c.auto_static_f_std_mps2},
+                    {"static_omega_std_deg_per_s", c.auto_static_omega_std_radps * kRadToDeg}};
   if (c.lever_arm_override) j["gnss_lever_arm_b_m"] = V3(c.lever_arm_b_m);
   nlohmann::json o = nlohmann::json::array();
   for (const auto& w : c.outages) o.push_back({{"start_s", w.start_s}, {"length_s", w.length_s}});
@@ -205,7 +234,12 @@ Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const 
   s["imu_rate"] = {{"measured_hz", r.imu_rate.measured_hz}, {"nominal_hz", r.imu_rate.nominal_hz},
                    {"decimation", r.imu_rate.decimation}, {"nav_rate_hz", r.imu_rate.nav_rate_hz},
                    {"nav_rate", r.imu_rate.auto_rate ? "auto" : "config"}};
-  s["alignment"] = {{"coarse_heading_deg", r.alignment.coarse_heading_deg},
+  s["alignment"] = {{"method", r.alignment.method},
+                    {"method_reason", r.alignment.method_reason},
+                    {"heading_sigma_deg", r.alignment.heading_sigma_deg},
+                    {"pitch_sigma_deg", r.alignment.pitch_sigma_deg},
+                    {"roll_sigma_deg", r.alignment.roll_sigma_deg},
+                    {"coarse_heading_deg", r.alignment.coarse_heading_deg},
                     {"coarse_pitch_deg", r.alignment.coarse_pitch_deg},
                     {"coarse_roll_deg", r.alignment.coarse_roll_deg},
                     {"heading_deg", r.alignment.heading_deg},

@@ -1,4 +1,5 @@
 sinsid_add_test(test_replay SOURCES test_replay.cpp LIBS sinsid_replay sinsid_sim LABELS unit)
+sinsid_add_test(test_alignment SOURCES test_alignment.cpp LIBS sinsid_replay sinsid_sim LABELS unit)
 sinsid_add_test(test_replay_validation SOURCES test_replay_validation.cpp LIBS sinsid_replay sinsid_sim LABELS validation)
 find_program(SINSID_PYTHON3_REPLAY python3)
 if(SINSID_PYTHON3_REPLAY)

@@ -2,6 +2,8 @@
 // Initial alignment per the paper's timing diagram (section 3): coarse
 // (analytic levelling + gyrocompassing) then fine (Kalman filter on the
 // observations Eq. (4) and Eq. (6) at rest). docs/error-state.md section 7.
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 
 #include <Eigen/Core>
@@ -27,14 +29,75 @@ struct StaticAccumulator {
   Vec3 sum_dtheta_b_rad = Vec3::Zero();
   Vec3 sum_dv_b_mps = Vec3::Zero();
   double sum_dt_s = 0.0;
+  /// sum (dv/dt)^2 dt and (dtheta/dt)^2 dt per axis: the window's variance
+  /// at the navigation rate (static detection).
+  Vec3 sum_f2_dt = Vec3::Zero(), sum_w2_dt = Vec3::Zero();
   void Add(const ins::ImuIncrement& inc) {
     sum_dtheta_b_rad += inc.dtheta_b_rad;
     sum_dv_b_mps += inc.dv_b_mps;
     sum_dt_s += inc.dt_s;
+    if (inc.dt_s > 0) {
+      sum_f2_dt += inc.dv_b_mps.cwiseAbs2() / inc.dt_s;
+      sum_w2_dt += inc.dtheta_b_rad.cwiseAbs2() / inc.dt_s;
+    }
   }
   [[nodiscard]] Vec3 mean_omega_ib_b_radps() const { return sum_dtheta_b_rad / sum_dt_s; }
   [[nodiscard]] Vec3 mean_f_b_mps2() const { return sum_dv_b_mps / sum_dt_s; }
+  /// Largest per-axis standard deviation of f_b and omega_ib_b at the nav rate.
+  [[nodiscard]] double f_std_mps2() const {
+    return std::sqrt(std::max(0.0, (sum_f2_dt / sum_dt_s - mean_f_b_mps2().cwiseAbs2()).maxCoeff()));
+  }
+  [[nodiscard]] double omega_std_radps() const {
+    return std::sqrt(std::max(0.0, (sum_w2_dt / sum_dt_s - mean_omega_ib_b_radps().cwiseAbs2()).maxCoeff()));
+  }
 };
+
+/// In-motion alignment from one GNSS interval [t_k-1, t_k] (Groves 14.2.3,
+/// "transfer" from GNSS velocity): the IMU increments of the interval are
+/// resolved in the body frame b0 at its start, dv_b0 = sum C_b0_b dv_b with
+/// C_b0_b from the gyros, so that sum R_n_b f_b dt = R_n_b0 dv_b0. Pairs:
+///   primary   f_n = (v_k - v_k-1)/T + (2 omega_ie_n + omega_en_n) x v - g_n  <->  dv_b0 / T
+///   secondary v_n (the velocity at t_k)                                    <->  C_b0_b(t_k) x_b
+/// (the vehicle moves along its body x: no sideslip, no crab, no reversing),
+/// TRIAD with the specific force exact: tilt from f, heading from the course.
+struct InMotionWindow {
+  Mat3 C_b0_b = Mat3::Identity();    ///< body at t to body at the window start
+  Vec3 dv_b0_mps = Vec3::Zero();     ///< specific-force velocity increment in b0
+  Vec3 last_omega_ib_b_radps = Vec3::Zero();
+  double dt_s = 0.0;
+  void Add(const ins::ImuIncrement& inc) {
+    dv_b0_mps += C_b0_b * inc.dv_b_mps;  // first order in the increment's rotation
+    C_b0_b = C_b0_b * QuatFromRotationVector(inc.dtheta_b_rad).toRotationMatrix();
+    if (inc.dt_s > 0) last_omega_ib_b_radps = inc.dtheta_b_rad / inc.dt_s;
+    dt_s += inc.dt_s;
+  }
+  void Clear() { *this = InMotionWindow(); }
+};
+
+struct InMotionFix {
+  Vec3 v_enu_mps = Vec3::Zero();  ///< GNSS (antenna) velocity
+  double t_s = 0.0;               ///< its time
+  double sigma_v_mps = 0.1;       ///< 1-sigma per axis of the velocity
+};
+
+struct InMotionAlignment {
+  Quat q_n_b = Quat::Identity();  ///< body attitude at the end of the window
+  Vec3 v_enu_mps = Vec3::Zero();  ///< IMU velocity at the end (lever arm removed)
+  /// 1-sigma of the attitude error (E, N tilt; Up heading), rad: tilt from the
+  /// specific-force error (accel bias prior, GNSS velocity noise over T, VRW),
+  /// heading from the course (velocity noise over the speed) and the assumed
+  /// sideslip.
+  Vec3 att_sigma_rad = Vec3::Zero();
+};
+
+/// Errors when the window is too short, the speed too low for a course or the
+/// specific force degenerate (|f| far from g would still work: the primary
+/// vector is f itself; only |f| < 1 m/s^2, free fall, is refused).
+Expected<InMotionAlignment> AlignInMotion(const earth::Ellipsoid& ell, const InMotionWindow& w,
+                                          const InMotionFix& prev, const InMotionFix& cur, double lat_rad,
+                                          double h_m, const Vec3& lever_arm_b_m, double accel_bias_sigma_mps2,
+                                          double accel_vrw_mps_per_sqrt_s, double sideslip_sigma_rad,
+                                          double min_speed_mps);
 
 struct FineAlignConfig {
   /// Observation step Delta t_i of Eqs. (4), (6) (the paper: 1 Hz).

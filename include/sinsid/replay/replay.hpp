@@ -28,6 +28,13 @@ struct OutageWindow {
   double length_s = 0.0;
 };
 
+/// How the replay finds its initial attitude (docs/replay.md, alignment).
+enum class AlignmentMethod {
+  kStatic,    ///< coarse (levelling + gyrocompassing) + fine alignment at rest, per the timing diagram
+  kInMotion,  ///< from GNSS velocity: tilt from the specific force, heading from the course
+  kAuto,      ///< static when the coarse window is at rest and the gyros resolve Earth rate, else in motion
+};
+
 struct ReplayConfig {
   sensor::ImuCalibration calibration;             ///< factory calibration (sensor frame)
   sensor::PrimaryProcessingConfig primary;        ///< robust filter, smoothing, decimation
@@ -42,6 +49,23 @@ struct ReplayConfig {
   double coarse_start_s = -1, fine_start_s = -1, navigation_start_s = -1;
   double default_coarse_s = 60.0;
   bool fine_alignment = true;
+  /// JSON alignment.method: "static" (default), "in_motion", "auto".
+  AlignmentMethod alignment_method = AlignmentMethod::kStatic;
+  /// In motion: horizontal GNSS speed at which the course defines the heading.
+  double in_motion_min_speed_mps = 5.0;
+  /// In motion: shortest GNSS interval whose velocity difference gives the
+  /// acceleration (the tilt sigma falls as sqrt(2) sigma_v / (T g)).
+  double in_motion_window_s = 1.0;
+  /// In motion: 1-sigma of the angle between the velocity and body x (sideslip, crab, mounting).
+  double in_motion_sideslip_sigma_rad = 2.0 * kDegToRad;
+  /// Auto: gyrocompass only when its heading sigma, sqrt(sigma_drift^2 +
+  /// ARW^2 / T_fine) / (Omega_ie cos lat), is below this; and only at rest.
+  double auto_max_gyrocompass_heading_sigma_rad = 3.0 * kDegToRad;
+  /// Auto: at rest = GNSS horizontal speed below this at every fix of the
+  /// coarse window, and f_b, omega_ib_b standard deviations below the next two.
+  double auto_static_speed_mps = 0.5;
+  double auto_static_f_std_mps2 = 0.5;
+  double auto_static_omega_std_radps = 2.0 * kDegToRad;
   std::vector<OutageWindow> outages;
   /// Programmed outages: one of length_s every period_s, the first starting
   /// period_s after the start of navigation (0: none).
@@ -116,8 +140,13 @@ struct OutageResult {
   int gnss_epochs = 0;
 };
 struct AlignmentResult {
+  std::string method = "static";  ///< "static" or "in_motion": what ran
+  std::string method_reason;      ///< why (auto), or "configured"
   double coarse_heading_deg = 0, coarse_pitch_deg = 0, coarse_roll_deg = 0;
   double heading_deg = 0, pitch_deg = 0, roll_deg = 0;  ///< after fine alignment
+  /// The alignment's own 1-sigma at navigation start (from its covariance:
+  /// heading from the Up error, roll / pitch from the tilt in body x / y).
+  double heading_sigma_deg = 0, pitch_sigma_deg = 0, roll_sigma_deg = 0;
   Vec3 gyro_drift_deg_per_h = Vec3::Zero();
   Vec3 accel_bias_ug = Vec3::Zero();
   double navigation_start_s = 0;
