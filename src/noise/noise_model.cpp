@@ -9,6 +9,7 @@
 #include <memory>
 #include <cstdio>
 #include <cstdlib>
+#include <limits>
 
 #include "sinsid/core/conventions.hpp"
 
@@ -29,6 +30,8 @@ const char* ToString(TermKind k) {
 }
 
 namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // IEEE Std 952-1997 Table C.1: flicker (bias instability) plateau AVAR = (2 ln 2 / pi) B^2.
 constexpr double kBiasInstabilityFactor = 2.0 * 0.69314718055994530942 / kPi;
@@ -138,6 +141,48 @@ Eigen::MatrixXd ParameterCovariance(ceres::Problem* problem, double* x, int P, c
       cov(free_idx[a], free_idx[b]) = Hinv(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b)) * scale;
   (void)x;
   return cov;
+}
+
+// sum_{m=-inf}^{inf} a^|m| b^|m+d| for a = exp(la), b = exp(lb) in (0, 1), d >= 0:
+// the geometric series split at m = -d and m = 0,
+//   [b^d + a^d a b] / (1 - a b) + a (b^d - a^d) / (b - a),
+// the last term written as a hi^(d-1) expm1(-d |delta|) / expm1(-|delta|),
+// hi = max(a, b), delta = lb - la (-> d a^d for a = b): bounded factors only,
+// stable for correlation times far above the sample step and for lags of 10^5.
+double Ar1ProductSum(double la, double lb, double d) {
+  const double ad = std::exp(d * la), bd = std::exp(d * lb);
+  const double one_minus_ab = -std::expm1(la + lb);
+  const double ad_abs = std::fabs(lb - la), hi = std::max(la, lb);
+  const double ratio = ad_abs == 0.0 ? d : std::expm1(-d * ad_abs) / std::expm1(-ad_abs);
+  const double mid = d == 0.0 ? 0.0 : std::exp(la + (d - 1.0) * hi) * ratio;
+  return (bd + ad * std::exp(la + lb)) / one_minus_ab + mid;
+}
+
+// Covariance of the biased sample autocovariances c_h, c_k (lags in samples) of a
+// Gaussian stationary process with gamma(m) = sum_i s2_i phi_i^|m| + w delta_m
+// (GM terms sampled as AR(1), white variance w): Bartlett's (1946) formula,
+//   Cov(c_h, c_k) ~ (N - max(h, k)) / N^2 [S(k - h) + S(k + h)],  S(d) = sum_m gamma(m) gamma(m + d)
+// (Box, Jenkins & Reinsel, Time Series Analysis, 4th ed., eq. (2.1.13); the
+// fourth-cumulant term vanishes for a Gaussian process). docs/noise.md sec. 2.
+Eigen::MatrixXd BartlettAcfCovariance(const std::vector<size_t>& lag, size_t n, const std::vector<double>& s2,
+                                      const std::vector<double>& log_phi, double w) {
+  auto S = [&](double d) {
+    double v = d == 0.0 ? w * w : 0.0;
+    for (size_t i = 0; i < s2.size(); ++i) {
+      v += 2.0 * w * s2[i] * std::exp(d * log_phi[i]);  // white x GM cross terms
+      for (size_t j = 0; j < s2.size(); ++j) v += s2[i] * s2[j] * Ar1ProductSum(log_phi[i], log_phi[j], d);
+    }
+    return v;
+  };
+  const Eigen::Index L = static_cast<Eigen::Index>(lag.size());
+  const double N = static_cast<double>(n);
+  Eigen::MatrixXd C(L, L);
+  for (Eigen::Index a = 0; a < L; ++a)
+    for (Eigen::Index b = a; b < L; ++b) {
+      const double h = static_cast<double>(lag[a]), k = static_cast<double>(lag[b]);
+      C(a, b) = C(b, a) = (N - std::max(h, k)) / (N * N) * (S(k - h) + S(k + h));
+    }
+  return C;
 }
 
 ceres::Solver::Options SmallSolverOptions() {
@@ -558,22 +603,89 @@ Expected<AcfFit> FitAutocovariance(const Autocovariance& acf, const AcfFitOption
   std::vector<bool> fixed(P, false);
   for (int j = 0; j < 2 * n_gm; ++j) fixed[j] = best[j] < lower[j] + 1e-3 || best[j] > upper[j] - 1e-3;
   {
-    // Problem on `best` for the Jacobian at the solution.
-    ceres::Problem problem;
-    for (size_t k = 0; k < acf.lag.size(); ++k) {
-      auto* f = new AcfResidual{&layout, opt.constant_offset, 2 * n_gm, acf.lag_s[k], acf.value[k], inv_se};
-      auto* cf = new ceres::DynamicAutoDiffCostFunction<AcfResidual, 8>(f);
-      cf->AddParameterBlock(P);
-      cf->SetNumResiduals(1);
-      problem.AddResidualBlock(cf, nullptr, best.data());
+    // Parameter covariance of the least-squares estimate, sandwich form
+    // (docs/noise.md sec. 2): the sample autocovariances at different lags are
+    // strongly correlated (for tau_c >> tau0 neighbouring lags are nearly the
+    // same number), so (J^T J)^-1 chi2/dof is wrong by orders of magnitude. With
+    // uniform weights, Cov(x) = (D^T D)^-1 D^T C D (D^T D)^-1, D = dR/dx at the
+    // solution, C = Bartlett covariance of the sample ACF at the fitted model.
+    // Everything is scaled by R(0) so that D is well conditioned (x: ln sigma^2,
+    // ln tau_c, c / R(0)).
+    const double r0 = acf.variance;
+    const Eigen::Index L = static_cast<Eigen::Index>(acf.lag.size());
+    std::vector<int> free_idx;
+    for (int j = 0; j < P; ++j)
+      if (!fixed[j]) free_idx.push_back(j);
+    Eigen::MatrixXd D(L, static_cast<Eigen::Index>(free_idx.size()));
+    for (Eigen::Index k = 0; k < L; ++k)
+      for (size_t f = 0; f < free_idx.size(); ++f) {
+        const int j = free_idx[f];
+        double d = 1.0;  // dR/d(c / R(0)) / R(0)
+        if (j < 2 * n_gm) {
+          const int i = j / 2;  // GM term i: x[2 i] = ln sigma^2, x[2 i + 1] = ln tau_c
+          const double s2 = std::exp(best[2 * i]) / r0, tc = std::exp(best[2 * i + 1]);
+          const double e = s2 * std::exp(-acf.lag_s[static_cast<size_t>(k)] / tc);
+          d = (j % 2 == 0) ? e : e * acf.lag_s[static_cast<size_t>(k)] / tc;  // d/d ln sigma^2, d/d ln tau_c
+        }
+        D(k, static_cast<Eigen::Index>(f)) = d;
+      }
+    std::vector<double> s2, log_phi;
+    double gm_sum = 0.0;
+    for (int i = 0; i < n_gm; ++i) {
+      s2.push_back(std::exp(best[2 * i]) / r0);
+      log_phi.push_back(-tau0 / std::exp(best[2 * i + 1]));
+      gm_sum += s2.back();
     }
-    const Eigen::MatrixXd cov = ParameterCovariance(&problem, best.data(), P, fixed, std::max(1.0, chi2 / dof));
+    // White (and any other lag-0-only) variance: what the GM terms and c leave of R(0).
+    const double w = std::max(0.0, 1.0 - gm_sum - fit.offset / r0);
+    const Eigen::MatrixXd C = BartlettAcfCovariance(acf.lag, acf.n_samples, s2, log_phi, w);
+    std::vector<double> var(P, kNaN);
+    if (!free_idx.empty()) {
+      Eigen::JacobiSVD<Eigen::MatrixXd> svd(D, Eigen::ComputeThinU | Eigen::ComputeThinV);
+      const Eigen::VectorXd sv = svd.singularValues();
+      const Eigen::MatrixXd& V = svd.matrixV();
+      // Directions the lags do not determine (relative singular value < 1e-8):
+      // every parameter with a share in them gets no sigma (unavailable, not tiny).
+      std::vector<bool> undetermined(free_idx.size(), false);
+      Eigen::VectorXd sinv = Eigen::VectorXd::Zero(sv.size());
+      for (Eigen::Index i = 0; i < sv.size(); ++i) {
+        if (sv[i] > 1e-8 * sv[0]) {
+          sinv[i] = 1.0 / sv[i];
+        } else {
+          for (Eigen::Index f = 0; f < V.rows(); ++f)
+            if (std::fabs(V(f, i)) > 1e-3) undetermined[static_cast<size_t>(f)] = true;
+        }
+      }
+      const Eigen::MatrixXd A = V * sinv.asDiagonal() * svd.matrixU().transpose();  // (D^T D)^-1 D^T
+      const Eigen::MatrixXd cov = A * C * A.transpose();
+      for (size_t f = 0; f < free_idx.size(); ++f)
+        if (!undetermined[f]) var[free_idx[f]] = cov(static_cast<Eigen::Index>(f), static_cast<Eigen::Index>(f));
+    }
+    bool any_unavailable = false;
     for (int i = 0; i < n_gm; ++i) {
       NoiseTerm& t = fit.model.terms[i];
-      t.value_sd = t.value * 0.5 * std::sqrt(std::max(0.0, cov(2 * i, 2 * i)));
-      t.tau_sd_s = t.tau_s * std::sqrt(std::max(0.0, cov(2 * i + 1, 2 * i + 1)));
+      // NaN: unavailable (parameter on a bound or not determined by the lags).
+      t.value_sd = t.value * 0.5 * std::sqrt(var[2 * i]);
+      t.tau_sd_s = t.tau_s * std::sqrt(var[2 * i + 1]);
       t.at_bound = fixed[2 * i] || fixed[2 * i + 1];
+      any_unavailable = any_unavailable || !std::isfinite(t.value_sd) || !std::isfinite(t.tau_sd_s);
+      // Bartlett is a large-N result: it needs many correlation times in the record.
+      const double n_corr = static_cast<double>(acf.n_samples) * tau0 / t.tau_s;
+      if (n_corr < 50.0) {
+        char buf[200];
+        std::snprintf(buf, sizeof buf,
+                      "GM term tau_c %.4g s: only %.0f correlation times in the record, the Bartlett sigmas are "
+                      "optimistic",
+                      t.tau_s, n_corr);
+        fit.notes.emplace_back(buf);
+      }
     }
+    if (opt.constant_offset) fit.offset_sd = r0 * std::sqrt(var[2 * n_gm]);
+    fit.notes.emplace_back(
+        "sigmas: sandwich (D^T D)^-1 D^T C D (D^T D)^-1 with C the Bartlett (1946) covariance of the sample "
+        "autocovariances at the fitted model (Gaussian process, mean removal and Huber loss not modelled)");
+    if (any_unavailable)
+      fit.notes.emplace_back("some sigmas unavailable (null): parameter on a bound or not determined by the lags");
   }
   std::sort(fit.model.terms.begin(), fit.model.terms.end(),
             [](const NoiseTerm& a, const NoiseTerm& b) { return a.tau_s < b.tau_s; });

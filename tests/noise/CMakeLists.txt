@@ -8,3 +8,10 @@ foreach(t allan noise_fit static_record multipos noise_data)
     sinsid_add_test(test_noise_${t} SOURCES test_${t}.cpp LIBS sinsid_noise ZLIB::ZLIB LABELS ${lbl})
   endif()
 endforeach()
+find_program(SINSID_PYTHON3_NOISE python3)
+if(SINSID_PYTHON3_NOISE)
+  # CLI: allan.json / noise-priors.json against their schemas, ACF sigmas (SMAC data; skipped when absent).
+  add_test(NAME allan_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/allan_cli.sh
+           $<TARGET_FILE:sinsid> ${PROJECT_SOURCE_DIR} ${SINSID_SHARED_DATASETS} ${PROJECT_BINARY_DIR}/test_scratch/allan_cli)
+  set_tests_properties(allan_cli PROPERTIES LABELS data SKIP_RETURN_CODE 77)
+endif()

@@ -73,6 +73,39 @@ TEST(NoiseData, SmacContImu1TwoGaussMarkovVsGmwm) {
   }
 }
 
+// The autocovariance GM fit of cont.imu1 as `sinsid allan` runs it (2 GM
+// terms seeded by the Allan fit): the slow term's sigmas are honest (before:
+// tau 1.81 s +- 6.5e-17 s), the fast term's tau_c on its bound has none.
+TEST(NoiseData, SmacContImu1AutocovarianceSigmas) {
+  SINSID_REQUIRE_DATASET("smac-imudata-static/derived/cont_imu1_gyroX_f64le.bin");
+  const auto path = test::SharedDatasets() / "smac-imudata-static/derived/cont_imu1_gyroX_f64le.bin";
+  auto rec = ReadRawF64(path.string(), 100.0, SensorKind::kGyro, "x", 1.0);
+  ASSERT_TRUE(rec.ok()) << rec.error().ToString();
+  const std::vector<double>& y = rec->channels[0].y;
+  auto c = ComputeAllanDeviation(y.data(), y.size(), 100.0, {.points_per_octave = 4});
+  ASSERT_TRUE(c.ok());
+  auto gm = FitAllan(*c, AllanFitOptions::GaussMarkov(2));
+  ASSERT_TRUE(gm.ok());
+  auto acf = ComputeAutocovariance(y.data(), y.size(), 100.0, y.size() / 20);
+  ASSERT_TRUE(acf.ok());
+  auto af = FitAutocovariance(*acf, {.n_gauss_markov = 2}, &gm->model);
+  ASSERT_TRUE(af.ok()) << af.error().ToString();
+  const auto terms = af->model.GaussMarkovTerms();
+  const NoiseTerm& slow = terms.back();
+  std::printf("cont.imu1 ACF fit: slow tau %.3f +- %.3g s, sigma %.3e +- %.2e; fast tau %.4f s (at bound %d) +- %g\n",
+              slow.tau_s, slow.tau_sd_s, slow.value, slow.value_sd, terms[0].tau_s, terms[0].at_bound, terms[0].tau_sd_s);
+  ASSERT_FALSE(slow.at_bound);
+  // Per-lag SNR sigma^2 sqrt(N) / R(0) ~ 1.6 for the slow term: tau_c is resolved to tens of percent, not 1e-17.
+  EXPECT_GT(slow.tau_sd_s / slow.tau_s, 0.05);
+  EXPECT_LT(slow.tau_sd_s / slow.tau_s, 2.0);
+  EXPECT_GT(slow.value_sd / slow.value, 0.01);
+  // GMWM's slow AR1 (tau 1.66-1.85 s) lies within 2 sigma of the estimate.
+  EXPECT_LT(std::fabs(slow.tau_s - 1.75), 2.0 * slow.tau_sd_s);
+  if (terms[0].at_bound) {
+    EXPECT_TRUE(std::isnan(terms[0].tau_sd_s));
+  }
+}
+
 TEST(NoiseData, AdisStaticRecordFits) {
   SINSID_REQUIRE_DATASET("smac-imudata-static/derived/adis_16405_imu1_part1_rows0-499999.csv.gz");
   const auto d = test::SharedDatasets() / "smac-imudata-static/derived";

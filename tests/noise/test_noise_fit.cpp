@@ -92,6 +92,82 @@ TEST(NoiseFit, TwoGaussMarkovTermsAndAutocovariance) {
   EXPECT_NEAR(ag[1].value / 3e-4, 1.0, 0.4);
 }
 
+// The autocovariance fit's sigmas are honest: over 24 simulated records with a
+// known GM (tau_c 2 s, sigma 1e-3) plus white noise, the normalised errors
+// (estimate - truth) / reported sigma of tau_c and sigma have an RMS near 1
+// (accepted 0.5-2), and the reported sigma of tau_c matches the spread of the
+// estimates over seeds. Treating the strongly correlated lags as independent
+// gave sigmas orders of magnitude too small (RMS z >> 2).
+TEST(NoiseFit, AutocovarianceSigmasMatchMonteCarlo) {
+  test::SimNoise s;
+  s.rate_hz = 100.0;
+  s.white_N = 5e-4;
+  s.gm_sigma = 1e-3;
+  s.gm_tau_s = 2.0;
+  const size_t n = 200'000;  // 2000 s = 1000 correlation times
+  const int n_seeds = 24;
+  double z2_tau = 0.0, z2_sigma = 0.0, sum_tau = 0.0, sum_tau2 = 0.0, sum_sd_tau = 0.0;
+  for (int seed = 0; seed < n_seeds; ++seed) {
+    const auto y = test::Simulate(s, n, 1000 + static_cast<uint64_t>(seed));
+    auto acf = ComputeAutocovariance(y.data(), y.size(), s.rate_hz, n / 20);  // as `sinsid allan`
+    ASSERT_TRUE(acf.ok());
+    auto f = FitAutocovariance(*acf, {.n_gauss_markov = 1}, nullptr);
+    ASSERT_TRUE(f.ok()) << f.error().ToString();
+    const NoiseTerm& t = f->model.terms[0];
+    ASSERT_FALSE(t.at_bound);
+    ASSERT_TRUE(std::isfinite(t.tau_sd_s) && std::isfinite(t.value_sd));
+    // Not absurdly small: a 1000-correlation-time record resolves tau_c to a few percent at best.
+    EXPECT_GT(t.tau_sd_s / t.tau_s, 5e-3);
+    EXPECT_TRUE(std::isfinite(f->offset_sd));
+    const double z_tau = (t.tau_s - s.gm_tau_s) / t.tau_sd_s, z_sigma = (t.value - s.gm_sigma) / t.value_sd;
+    z2_tau += z_tau * z_tau;
+    z2_sigma += z_sigma * z_sigma;
+    sum_tau += t.tau_s;
+    sum_tau2 += t.tau_s * t.tau_s;
+    sum_sd_tau += t.tau_sd_s;
+  }
+  const double rms_tau = std::sqrt(z2_tau / n_seeds), rms_sigma = std::sqrt(z2_sigma / n_seeds);
+  const double mean_tau = sum_tau / n_seeds;
+  const double spread_tau = std::sqrt((sum_tau2 - n_seeds * mean_tau * mean_tau) / (n_seeds - 1));
+  std::printf("ACF fit, %d seeds: RMS z tau %.2f, sigma %.2f; tau mean %.4f s, spread %.4f s, mean reported sd %.4f s\n",
+              n_seeds, rms_tau, rms_sigma, mean_tau, spread_tau, sum_sd_tau / n_seeds);
+  EXPECT_GT(rms_tau, 0.5);
+  EXPECT_LT(rms_tau, 2.0);
+  EXPECT_GT(rms_sigma, 0.5);
+  EXPECT_LT(rms_sigma, 2.0);
+  EXPECT_NEAR(std::log(spread_tau / (sum_sd_tau / n_seeds)), 0.0, std::log(2.0));
+}
+
+// A parameter the lags cannot determine gets no sigma (NaN, JSON null), not a
+// tiny one. Exact autocovariance of a GM with tau_c = 10^6 s seen over lags up
+// to 5 s: without the constant offset the fit's tau_c ends on its upper bound
+// (4 x the largest lag).
+TEST(NoiseFit, AutocovarianceSigmaUnavailableOnBound) {
+  Autocovariance acf;
+  acf.rate_hz = 100.0;
+  acf.n_samples = 100'000;
+  acf.variance = 2e-6;  // GM sigma^2 = 1e-6 plus white 1e-6
+  for (int j = 0; j <= 8 * 9; ++j) {
+    const size_t l = static_cast<size_t>(std::round(std::pow(2.0, j / 8.0)));
+    if (!acf.lag.empty() && acf.lag.back() == l) continue;
+    acf.lag.push_back(l);
+    acf.lag_s.push_back(static_cast<double>(l) / acf.rate_hz);
+    acf.value.push_back(1e-6 * std::exp(-acf.lag_s.back() / 1e6));
+  }
+  auto f = FitAutocovariance(acf, {.n_gauss_markov = 1, .constant_offset = false}, nullptr);
+  ASSERT_TRUE(f.ok()) << f.error().ToString();
+  const NoiseTerm& t = f->model.terms[0];
+  ASSERT_TRUE(t.at_bound) << "tau " << t.tau_s;
+  EXPECT_NEAR(t.tau_s, 4.0 * acf.lag_s.back(), 1e-3 * t.tau_s);
+  EXPECT_TRUE(std::isnan(t.tau_sd_s));
+  bool noted = false;
+  for (const std::string& n : f->notes) noted = noted || n.find("unavailable") != std::string::npos;
+  EXPECT_TRUE(noted);
+  // JSON: null, not a number.
+  const nlohmann::json j = nlohmann::json::parse(NoiseModelToJson(f->model, SensorKind::kGyro, acf.rate_hz).dump());
+  EXPECT_TRUE(j[0]["tau_s"]["sigma"].is_null());
+}
+
 TEST(NoiseFit, MadScreenRemovesOutliers) {
   test::SimNoise s;
   s.white_N = 1e-3;

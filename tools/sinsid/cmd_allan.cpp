@@ -73,8 +73,10 @@ int Run(const AllanArgs& a) {
     if (acf) {
       auto af = FitAutocovariance(*acf, {.n_gauss_markov = a.n_gm, .huber = a.robust}, &gm->model);
       if (af) {
+        // Sigmas: Bartlett sandwich (docs/noise.md sec. 2); null where unavailable, see notes.
         acf_j = {{"terms", NoiseModelToJson(af->model, ch.kind, rec->rate_hz)}, {"offset", af->offset},
-                 {"chi2_per_dof", af->summary.chi2_per_dof}};
+                 {"offset_sigma", af->offset_sd}, {"chi2_per_dof", af->summary.chi2_per_dof},
+                 {"sigma_method", "bartlett_sandwich"}, {"notes", af->notes}};
         for (size_t k = 0; k < acf->lag.size(); ++k)
           acf_csv += std::to_string(acf->lag_s[k]) + "," + std::to_string(acf->value[k]) + "," +
                      std::to_string(af->model_value[k]) + "\n";

@@ -15,6 +15,7 @@
 //     sampled: AR(1) with phi = exp(-tau0/tau_c), stationary variance sigma^2:
 //     AVAR(m) = sigma^2 / m^2 * [ m + 2 phi (m (1-phi) - (1-phi^m)) / (1-phi)^2 - phi (1-phi^m)^2 / (1-phi)^2 ]
 //     (-> white with N^2 = 2 sigma^2 tau_c for tau >> tau_c; RRW with K^2 = 2 sigma^2 / tau_c for tau << tau_c).
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -130,13 +131,19 @@ struct AcfFitOptions {
   bool constant_offset = true;
 };
 struct AcfFit {
-  NoiseModel model;        ///< GM terms only
+  NoiseModel model;        ///< GM terms only; value_sd / tau_sd_s NaN where unavailable
   double offset = 0.0;     ///< c (u^2)
-  FitSummary summary;
+  double offset_sd = std::numeric_limits<double>::quiet_NaN();  ///< 1-sigma of c (u^2); NaN without an offset
+  FitSummary summary;      ///< chi2_per_dof uses the uniform SE R(0)/sqrt(n): a shape measure, not a test statistic
   std::vector<double> model_value;
+  std::vector<std::string> notes;  ///< how the sigmas were obtained and where they are unavailable or approximate
 };
 /// Least squares of R(l) with uniform weights (SE ~ R(0)/sqrt(n)); `init` (GM
 /// terms, may be null) seeds the correlation times, else multi-start.
+/// Parameter sigmas: sandwich covariance with the Bartlett (1946) covariance
+/// of the sample autocovariances at the fitted model (the lags are strongly
+/// correlated); NaN for a parameter on a bound or not determined by the lags
+/// (docs/noise.md sec. 2).
 Expected<AcfFit> FitAutocovariance(const Autocovariance& acf, const AcfFitOptions& opt, const NoiseModel* init);
 
 /// MAD outlier screen: samples with |y - median| > k * 1.4826 * MAD are
