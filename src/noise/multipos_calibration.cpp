@@ -8,6 +8,11 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
+#include <limits>
+#include <string>
+
+#include "sinsid/core/conventions.hpp"
 
 namespace sinsid::noise {
 namespace {
@@ -194,7 +199,96 @@ bool EllipsoidInit(const std::vector<Vec3>& means, double g, Vec3* B, Vec3* coun
   return true;
 }
 
+std::string Fmt3(const std::vector<double>& v, const char* fmt = "%.3g") {
+  std::string out;
+  for (double x : v) {
+    char b[32];
+    std::snprintf(b, sizeof b, fmt, x);
+    out += (out.empty() ? "" : ", ") + std::string(b);
+  }
+  return out;
+}
+
+using Finding = PlausibilityFinding;
+
+// Scale factor, misalignment and bias of one triad against the limits
+// (docs/noise.md sec. 4), in the raw conversion `raw` the fit used.
+void CheckTriad(const char* sensor, const sensor::TriadCalibration& c, const RawCountsConversion& raw, bool cps_given,
+                double g_mps2, const PlausibilityLimits& lim, std::vector<Finding>* out) {
+  const bool gyro = std::string(sensor) == "gyro";
+  const std::string cps_opt = gyro ? "gyro_raw.counts_per_si" : "acc_raw.counts_per_si";
+  const std::string per = gyro ? "counts per rad/s" : "counts per m/s^2";
+  const std::vector<double> cps = {raw.counts_per_si.x(), raw.counts_per_si.y(), raw.counts_per_si.z()};
+  // Scale factor relative to the given raw conversion: y = (1 + sf) x.
+  {
+    const std::vector<double> sf = {c.scale_factor.x(), c.scale_factor.y(), c.scale_factor.z()};
+    const double worst = c.scale_factor.cwiseAbs().maxCoeff();
+    const bool err = !(worst <= lim.scale_factor_error);
+    if (err || worst > lim.scale_factor_warn) {
+      Finding f{err ? Finding::Severity::kError : Finding::Severity::kWarning, sensor, "scale_factor", cps_opt, sf,
+                err ? lim.scale_factor_error : lim.scale_factor_warn, ""};
+      f.message = std::string(sensor) + " scale factors " + Fmt3(sf) + " relative to counts_per_si " + Fmt3(cps, "%.6g") +
+                  (cps_given ? "" : " (estimated)") + " exceed +-" + Fmt3({f.limit}) +
+                  (err ? ": the raw conversion is wrong (raw counts taken as SI, or the wrong unit); give the " + per
+                       : ": the nominal conversion is off by more than a datasheet tolerance; check the " + per +
+                             " (or re-express with the fitted scale)");
+      out->push_back(f);
+    }
+  }
+  // Misalignment angles atan(K_ij / K_ii): row i of K is the sensitive axis i (y_i = K_i. x).
+  {
+    const Mat3 K = c.K(c.reference_temperature_degC);
+    std::vector<double> ang;
+    double worst = 0.0;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        if (i != j) {
+          const double a = std::atan2(K(i, j), K(i, i));
+          ang.push_back(a);
+          worst = std::max(worst, std::isfinite(a) ? std::fabs(a) : kPi);
+        }
+    const bool err = worst > lim.misalignment_error_rad;
+    if (err || worst > lim.misalignment_warn_rad) {
+      Finding f{err ? Finding::Severity::kError : Finding::Severity::kWarning, sensor, "misalignment_rad", cps_opt, ang,
+                err ? lim.misalignment_error_rad : lim.misalignment_warn_rad, ""};
+      char b[160];
+      std::snprintf(b, sizeof b, " (largest %.2f deg) exceed %.2f deg", worst * kRadToDeg, f.limit * kRadToDeg);
+      f.message = std::string(sensor) + " misalignment angles [rad, K01 K02 K10 K12 K20 K21] " + Fmt3(ang) + b +
+                  (err ? ": no triad is built this badly; the fit absorbed a wrong raw conversion; give the " + per
+                       : ": possible for a triad expressed in the accelerometer frame; check the mounting and the " + per);
+      out->push_back(f);
+    }
+  }
+  // Bias.
+  {
+    const std::vector<double> b = {c.bias.x(), c.bias.y(), c.bias.z()};
+    const double worst = c.bias.cwiseAbs().maxCoeff();
+    const double warn = gyro ? std::numeric_limits<double>::infinity() : lim.acc_bias_warn_g * g_mps2;
+    const double error = gyro ? lim.gyro_bias_error_rad_per_s : lim.acc_bias_error_g * g_mps2;
+    const bool err = !(worst <= error);
+    if (err || worst > warn) {
+      // Gyro: only an error, from rates not in rad/s; accelerometer: the nominal zero offset first.
+      Finding f{err ? Finding::Severity::kError : Finding::Severity::kWarning, sensor, "bias", gyro ? cps_opt : "offset_counts",
+                b, err ? error : warn, ""};
+      f.message = std::string(sensor) + " biases " + Fmt3(b) + (gyro ? " rad/s" : " m/s^2") + " exceed " + Fmt3({f.limit}) +
+                  (gyro ? " rad/s (57 deg/s, beyond any gyro's zero-rate offset): raw counts taken as rad/s? give the " +
+                              per + " and the offset_counts"
+                        : " m/s^2: check the offset_counts and the " + per);
+      out->push_back(f);
+    }
+  }
+}
+
 }  // namespace
+
+const char* ToString(PlausibilityFinding::Severity s) {
+  return s == PlausibilityFinding::Severity::kError ? "error" : "warning";
+}
+
+nlohmann::json ToJson(const PlausibilityFinding& f) {
+  return {{"severity", ToString(f.severity)}, {"sensor", f.sensor}, {"quantity", f.quantity}, {"option", f.option},
+          {"values", f.values}, {"limit", f.limit}, {"message", f.message}};
+}
 
 nlohmann::json ToJson(const RawCountsConversion& r) {
   return {{"counts_per_si", V3(r.counts_per_si)}, {"offset_counts", V3(r.offset_counts)},
@@ -410,6 +504,63 @@ Expected<MultiPosResult> CalibrateMultiPosition(const TriadSeries& acc, const Tr
       pr.gyro_residual = Vec3(r[0], r[1], r[2]);
     }
     res.poses.push_back(pr);
+  }
+
+  // Plausibility (docs/noise.md sec. 4), in the given raw conversions.
+  {
+    const PlausibilityLimits& lim = opt.limits;
+    auto& fs = res.plausibility;
+    CheckTriad("accel", ca, res.acc_raw, (opt.acc_raw.counts_per_si.array() > 0.0).all(), g, lim, &fs);
+    CheckTriad("gyro", cg, res.gyro_raw, true, g, lim, &fs);
+    // Static poses: the calibrated, bias-compensated gyro must read about the
+    // Earth rate (7.3e-5 rad/s); the calibrated accelerometer about g.
+    std::vector<double> rate(res.selected.size()), norm_dev(res.selected.size());
+    for (size_t i = 0; i < res.selected.size(); ++i) {
+      Vec3 m = Vec3::Zero();
+      for (size_t k = res.selected[i].begin; k < res.selected[i].end; ++k) m += yg[k];
+      m /= static_cast<double>(res.selected[i].size());
+      rate[i] = (G * (m - cg.bias)).norm();
+      norm_dev[i] = (res.poses[i].mean_acc_mps2.norm() - g) / g;
+    }
+    const size_t iw = static_cast<size_t>(std::max_element(rate.begin(), rate.end()) - rate.begin());
+    const double worst_rate = rate.empty() ? 0.0 : rate[iw];
+    const bool rate_err = !(worst_rate <= lim.gyro_static_rate_error_rad_per_s);
+    if (rate_err || worst_rate > lim.gyro_static_rate_warn_rad_per_s) {
+      Finding f{rate_err ? Finding::Severity::kError : Finding::Severity::kWarning, "gyro", "static_rate_rad_per_s",
+                "gyro_raw.counts_per_si", rate,
+                rate_err ? lim.gyro_static_rate_error_rad_per_s : lim.gyro_static_rate_warn_rad_per_s, ""};
+      char b[240];
+      std::snprintf(b, sizeof b,
+                    "gyro: calibrated rate in static pose %zu (t = %.1f s) is %.3g rad/s, limit %.3g rad/s (Earth rate "
+                    "7.3e-5 rad/s)",
+                    iw, res.poses[iw].t_begin_s, worst_rate, f.limit);
+      f.message = std::string(b) + (rate_err ? ": the rates are not in rad/s (raw counts?); give the counts per rad/s"
+                                             : ": large bias change since the initial interval, or the counts per rad/s "
+                                               "are off");
+      fs.push_back(f);
+    }
+    double worst_dev = 0.0;
+    for (double d : norm_dev) worst_dev = std::max(worst_dev, std::fabs(d));
+    if (worst_dev > lim.acc_static_norm_warn) {
+      Finding f{Finding::Severity::kWarning, "accel", "static_norm", "gravity_mps2", norm_dev, lim.acc_static_norm_warn, ""};
+      char b[240];
+      std::snprintf(b, sizeof b,
+                    "accel: calibrated static specific force differs from the gravity %.5g m/s^2 by up to %.2g %%: "
+                    "poses not static, or the local gravity or the accelerometer conversion wrong",
+                    g, 100.0 * worst_dev);
+      f.message = b;
+      fs.push_back(f);
+    }
+    std::string errors, first_option;
+    for (const Finding& f : fs) {
+      res.notes.push_back(std::string(ToString(f.severity)) + ": " + f.message);
+      if (f.severity != Finding::Severity::kError) continue;
+      if (first_option.empty()) first_option = f.option;
+      errors += (errors.empty() ? "" : "; ") + f.message + " [" + f.option + "]";
+    }
+    if (!errors.empty() && opt.fail_on_implausible)
+      return BadInput(first_option.rfind("gyro", 0) == 0 ? gyro.source : acc.source, 0, first_option,
+                      "implausible calibration: " + errors);
   }
 
   // Optional re-expression with rounded count scales: y' = D y, D = s / s'.

@@ -336,3 +336,94 @@ TEST(MultiPos, ImuTkFormRoundTripAndBadInput) {
   bad.gyro_raw.counts_per_si = Vec3::Zero();
   EXPECT_EQ(CalibrateMultiPosition(s.acc, s.gyr, bad).error().code, ErrorCode::kBadUsage);
 }
+
+namespace {
+
+bool HasFinding(const MultiPosResult& r, PlausibilityFinding::Severity sev, const std::string& sensor,
+                const std::string& quantity) {
+  for (const PlausibilityFinding& f : r.plausibility)
+    if (f.severity == sev && f.sensor == sensor && f.quantity == quantity) return true;
+  return false;
+}
+
+}  // namespace
+
+// Raw gyro counts read as rad/s (gyro counts_per_si = 1, the CLI's default
+// without --gyro-counts-per-si): the fit still returns a "calibration", which
+// the plausibility checks reject, naming the raw conversion and the values.
+TEST(MultiPos, RawGyroCountsWithoutScaleAreRejected) {
+  const Truth tr = MakeTruth();
+  const Sim s = Simulate(tr, 2024);
+  MultiPosOptions o = Options(GyroCostDefinition::kImuTk, PoseSampleSelection::kFirst);
+  o.gyro_raw.counts_per_si = Vec3::Ones();
+  auto r = CalibrateMultiPosition(s.acc, s.gyr, o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().code, ErrorCode::kBadInput);
+  EXPECT_EQ(r.error().field, "gyro_raw.counts_per_si");
+  EXPECT_EQ(r.error().file, "sim_gyro");
+  EXPECT_NE(r.error().message.find("implausible calibration"), std::string::npos) << r.error().message;
+  EXPECT_NE(r.error().message.find("[gyro_raw.counts_per_si]"), std::string::npos) << r.error().message;
+  std::printf("raw gyro counts, counts_per_si 1: %s\n", r.error().message.c_str());
+  // Kept as findings when failing is switched off: the static-pose rate (counts,
+  // not rad/s) and the bias are far beyond any gyro.
+  o.fail_on_implausible = false;
+  auto k = CalibrateMultiPosition(s.acc, s.gyr, o);
+  ASSERT_TRUE(k.ok()) << k.error().ToString();
+  EXPECT_TRUE(HasFinding(*k, PlausibilityFinding::Severity::kError, "gyro", "static_rate_rad_per_s"));
+  EXPECT_TRUE(HasFinding(*k, PlausibilityFinding::Severity::kError, "gyro", "bias"));
+  for (const PlausibilityFinding& f : k->plausibility) {
+    EXPECT_EQ(f.sensor, "gyro") << f.message;  // the accelerometer is fine
+    std::printf("  %s %s %s: %s\n", ToString(f.severity), f.sensor.c_str(), f.quantity.c_str(), f.message.c_str());
+  }
+  const nlohmann::json j = ToJson(k->plausibility[0]);
+  EXPECT_EQ(j["option"], k->plausibility[0].option);
+  EXPECT_EQ(j["values"].size(), k->plausibility[0].values.size());
+}
+
+// Accelerometer counts per g passed as counts per m/s^2: scale factors of
+// 1/9.8 - 1 = -0.9, rejected naming the accelerometer conversion.
+TEST(MultiPos, AccelCountsPerGRejected) {
+  const Truth tr = MakeTruth();
+  const Sim s = Simulate(tr, 2024);
+  MultiPosOptions o = Options(GyroCostDefinition::kImuTk, PoseSampleSelection::kFirst);
+  o.acc_raw.counts_per_si = tr.cps_a * 9.80665;
+  auto r = CalibrateMultiPosition(s.acc, s.gyr, o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().field, "acc_raw.counts_per_si") << r.error().message;
+  EXPECT_EQ(r.error().file, "sim_acc");
+  EXPECT_NE(r.error().message.find("accel scale factors -0.89"), std::string::npos) << r.error().message;
+}
+
+// A plausible calibration passes; limits a real unit may exceed only warn.
+TEST(MultiPos, PlausibleCalibrationPassesAndWarnings) {
+  const Truth tr = MakeTruth();
+  const Sim s = Simulate(tr, 2024);
+  auto r = CalibrateMultiPosition(s.acc, s.gyr, Options(GyroCostDefinition::kImuTk, PoseSampleSelection::kFirst));
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  for (const PlausibilityFinding& f : r->plausibility) {
+    EXPECT_EQ(f.severity, PlausibilityFinding::Severity::kWarning) << f.message;
+    std::printf("nominal: %s: %s\n", ToString(f.severity), f.message.c_str());
+  }
+  // Truth: gyro K_12 = -0.05 (2.9 deg): above the 2 deg warning limit, below the error limit.
+  EXPECT_TRUE(HasFinding(*r, PlausibilityFinding::Severity::kWarning, "gyro", "misalignment_rad"));
+  // Nominal 4700 counts/(rad/s) with the truth's sf: fitted sf up to 2.7 %, below the 3 % warning.
+  EXPECT_FALSE(HasFinding(*r, PlausibilityFinding::Severity::kWarning, "gyro", "scale_factor"));
+  EXPECT_FALSE(HasFinding(*r, PlausibilityFinding::Severity::kWarning, "gyro", "static_rate_rad_per_s"));
+  EXPECT_FALSE(HasFinding(*r, PlausibilityFinding::Severity::kWarning, "accel", "static_norm"));
+  // A nominal gyro scale 8 % off: a warning naming the conversion, the result stands.
+  MultiPosOptions o = Options(GyroCostDefinition::kImuTk, PoseSampleSelection::kFirst);
+  o.gyro_raw.counts_per_si = Vec3::Constant(4400.0);
+  auto w = CalibrateMultiPosition(s.acc, s.gyr, o);
+  ASSERT_TRUE(w.ok()) << w.error().ToString();
+  EXPECT_TRUE(HasFinding(*w, PlausibilityFinding::Severity::kWarning, "gyro", "scale_factor"));
+  for (const PlausibilityFinding& f : w->plausibility) {
+    if (f.quantity == "scale_factor") {
+      EXPECT_EQ(f.option, "gyro_raw.counts_per_si");
+    }
+  }
+  // Tightened limits turn the same result into an error (the limits are used).
+  o.limits.scale_factor_error = 0.05;
+  auto e = CalibrateMultiPosition(s.acc, s.gyr, o);
+  ASSERT_FALSE(e.ok());
+  EXPECT_EQ(e.error().field, "gyro_raw.counts_per_si");
+}

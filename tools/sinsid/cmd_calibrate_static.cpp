@@ -2,6 +2,7 @@
 // calibration (Tedaldi et al. 2014 / imu_tk) of imu_tk-format `t x y z` files.
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 
 #include "commands.hpp"
 #include "sinsid/noise/multipos_calibration.hpp"
@@ -12,8 +13,29 @@ namespace {
 struct CalArgs {
   std::string acc, gyro, out_dir, gyro_cost = "imu_tk", acc_samples = "first";
   double gravity = 9.81744, init_s = 50.0, offset = 0.0, gyro_cps = 1.0, acc_cps = 0.0;
-  bool raw_counts = false, force = false, rescale = false;
+  bool raw_counts = false, force = false, rescale = false, allow_implausible = false;
 };
+
+// Library option -> the flag of this command that sets it (errors and the
+// report name the flag to fix).
+const std::pair<const char*, const char*> kOptionFlags[] = {{"gyro_raw.counts_per_si", "--gyro-counts-per-si"},
+                                                            {"acc_raw.counts_per_si", "--acc-counts-per-si"},
+                                                            {"offset_counts", "--offset-counts"},
+                                                            {"gravity_mps2", "--gravity"}};
+
+std::string FlagOf(const std::string& option) {
+  for (auto [o, f] : kOptionFlags)
+    if (option == o) return f;
+  return option;
+}
+
+// "[gyro_raw.counts_per_si]" -> "[--gyro-counts-per-si]" in a library message.
+std::string WithFlags(std::string m) {
+  for (auto [o, f] : kOptionFlags)
+    for (size_t p; (p = m.find("[" + std::string(o) + "]")) != std::string::npos;)
+      m.replace(p, std::string(o).size() + 2, "[" + std::string(f) + "]");
+  return m;
+}
 
 int Run(const CalArgs& a) {
   namespace fs = std::filesystem;
@@ -35,8 +57,23 @@ int Run(const CalArgs& a) {
   o.acc_raw.offset_counts = o.gyro_raw.offset_counts = Vec3::Constant(a.offset);
   o.acc_raw.counts_per_si = Vec3::Constant(a.acc_cps);  // 0: ellipsoid start
   o.gyro_raw.counts_per_si = Vec3::Constant(a.gyro_cps);
+  o.fail_on_implausible = !a.allow_implausible;
   auto r = CalibrateMultiPosition(*acc, *gyr, o);
-  if (!r) return Fail(r.error());
+  if (!r) {
+    Error e = r.error();
+    if (e.message.starts_with("implausible calibration")) {
+      e.field = FlagOf(e.field);
+      e.message = WithFlags(e.message) + " (--allow-implausible writes the result anyway)";
+    }
+    return Fail(e);
+  }
+  nlohmann::json plaus = nlohmann::json::array();
+  for (const PlausibilityFinding& f : r->plausibility) {
+    nlohmann::json j = ToJson(f);
+    j["flag"] = FlagOf(f.option);
+    plaus.push_back(j);
+    std::cerr << "sinsid: " << ToString(f.severity) << ": " << f.message << " [" << FlagOf(f.option) << "]\n";
+  }
   fs::create_directories(a.out_dir);
   if (auto st = WriteText(fs::path(a.out_dir) / "calibration.json", CalibrationFileJson(*r).dump(1), a.force); !st)
     return Fail(st.error());
@@ -46,7 +83,7 @@ int Run(const CalArgs& a) {
                         {"gyro_cost_definition", a.gyro_cost}, {"acc_samples", a.acc_samples},
                         {"n_poses", r->selected.size()},
                         {"imu_tk_equivalent", {{"accel", ToJson(r->acc_imutk)}, {"gyro", ToJson(r->gyro_imutk)}}},
-                        {"notes", r->notes}};
+                        {"plausibility", plaus}, {"notes", r->notes}};
   for (auto [m, c] : r->cost_per_multiplier) rep["cost_per_multiplier"].push_back({m, c});
   if (auto st = WriteText(fs::path(a.out_dir) / "calibration_report.json", rep.dump(1), a.force); !st) return Fail(st.error());
   std::string csv = "pose,t_begin_s,t_end_s,mean_ax_mps2,mean_ay_mps2,mean_az_mps2,acc_rms_mps2,gyro_rx,gyro_ry,gyro_rz\n";
@@ -74,12 +111,15 @@ void Register_calibrate_static(CLI::App& app, CommandRegistry& reg) {
   c->add_option("--init-static-s", a->init_s, "duration of the initial static interval (s)");
   c->add_option("--offset-counts", a->offset, "raw counts: zero offset (e.g. 32768)");
   c->add_option("--acc-counts-per-si", a->acc_cps, "counts per m/s^2 (0: estimated)");
-  c->add_option("--gyro-counts-per-si", a->gyro_cps, "counts per rad/s (nominal start)");
+  c->add_option("--gyro-counts-per-si", a->gyro_cps, "counts per rad/s of the gyro input (nominal start; default 1: the input is already rad/s)");
   c->add_option("--gyro-cost", a->gyro_cost,
                  "imu_tk: whole-interval gravity directions, motion-only RK4 (default); windows: selected samples, "
                  "trapezoid + exponential between them");
   c->add_option("--acc-samples", a->acc_samples, "samples per interval for the accelerometer fit: first (imu_tk) or centred");
   c->add_flag("--rescale-counts", a->rescale, "re-express with the fitted scale rounded to 3 digits");
+  c->add_flag("--allow-implausible", a->allow_implausible,
+              "write the result even when it fails the plausibility limits (scale factor, misalignment, bias, static "
+              "rate; docs/noise.md sec. 4); the findings stay in calibration_report.json");
   c->add_flag("--force", a->force, "overwrite existing outputs");
   c->callback([a, &reg] { reg.action = [a] { return Run(*a); }; });
 }

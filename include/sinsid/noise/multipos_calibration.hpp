@@ -23,6 +23,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "sinsid/core/conventions.hpp"
 #include "sinsid/core/status.hpp"
 #include "sinsid/noise/static_record.hpp"
 #include "sinsid/sensor/calibration.hpp"
@@ -66,6 +67,53 @@ enum class GyroCostDefinition {
   kSelectedWindows,
 };
 
+/// Limits of a physically plausible multi-position calibration (docs/noise.md
+/// sec. 4). The fit always returns *some* K and b; on raw counts with a wrong or
+/// missing raw conversion (e.g. gyro counts_per_si = 1) it returns nonsense that
+/// looks like a calibration. Beyond an error limit CalibrateMultiPosition fails
+/// (kBadInput, field = the raw-conversion option to fix); beyond a warning
+/// limit, which a real unit can legitimately exceed, it adds a finding.
+struct PlausibilityLimits {
+  /// |sf| relative to the given counts_per_si: datasheet sensitivity tolerances
+  /// are a few percent; a nominal start can be further off (imu_tk's xsens
+  /// example: -24 %), so only a warning below `scale_factor_error`.
+  double scale_factor_warn = 0.03;
+  double scale_factor_error = 0.5;       ///< a factor 2 off: wrong unit or raw counts taken as SI
+  /// |misalignment| angle of a sensitive axis, atan(K_ij / K_ii): triads are
+  /// built to ~0.1-1 deg; a gyro triad expressed in the accelerometer frame can
+  /// reach ~3 deg (imu_tk xsens: 3.07 deg), so warn above 2 deg, fail above 6 deg.
+  double misalignment_warn_rad = 2.0 * kDegToRad;
+  double misalignment_error_rad = 6.0 * kDegToRad;
+  /// |b_g|: MEMS zero-rate offsets reach ~0.35 rad/s (20 deg/s); 1 rad/s = 57 deg/s is none.
+  double gyro_bias_error_rad_per_s = 1.0;
+  /// |calibrated, bias-compensated rate| averaged over a static pose: Earth rate
+  /// (7.3e-5 rad/s) plus the bias change since the initial interval and noise.
+  /// Warn above 0.01 rad/s (0.57 deg/s; imu_tk xsens with its calibration: up to
+  /// 5.3e-3 rad/s), fail above 0.05 rad/s (2.9 deg/s).
+  double gyro_static_rate_warn_rad_per_s = 0.01;
+  double gyro_static_rate_error_rad_per_s = 0.05;
+  /// |b_a| as a fraction of gravity: MEMS zero-g offsets are <~ 0.1 g.
+  double acc_bias_warn_g = 0.1;
+  double acc_bias_error_g = 0.5;
+  /// | |calibrated mean specific force of a pose| - g | / g: the poses must be static at
+  /// the local gravity (`gravity_mps2`).
+  double acc_static_norm_warn = 0.01;
+};
+
+/// One plausibility finding (docs/noise.md sec. 4).
+struct PlausibilityFinding {
+  enum class Severity { kWarning, kError };
+  Severity severity = Severity::kWarning;
+  std::string sensor;    ///< "gyro" or "accel"
+  std::string quantity;  ///< scale_factor, misalignment_rad, bias, static_rate_rad_per_s, static_norm
+  std::string option;    ///< the option to check: gyro_raw.counts_per_si, acc_raw.counts_per_si, offset_counts, gravity_mps2
+  std::vector<double> values;  ///< the offending values (SI; scale factor as a fraction)
+  double limit = 0.0;
+  std::string message;
+};
+const char* ToString(PlausibilityFinding::Severity s);  ///< "warning" / "error"
+nlohmann::json ToJson(const PlausibilityFinding& f);
+
 struct MultiPosOptions {
   double gravity_mps2 = 9.81744;       ///< local gravity magnitude (imu_tk example value)
   double init_static_duration_s = 50.0;
@@ -85,6 +133,10 @@ struct MultiPosOptions {
   /// Re-express the result with counts_per_si = the fitted scale rounded to
   /// 3 significant digits (keeps sf small); false keeps the given conversion.
   bool rescale_counts = false;
+  PlausibilityLimits limits;
+  /// true: an error-level finding fails the calibration (kBadInput, field =
+  /// its option); false: it is kept as a finding and the result returned.
+  bool fail_on_implausible = true;
   [[nodiscard]] bool IsValid(std::string* why) const;
 };
 
@@ -115,10 +167,15 @@ struct MultiPosResult {
   std::vector<StaticInterval> selected;    ///< centred interval_n_samples of each usable interval
   std::vector<PoseResidual> poses;
   std::vector<std::pair<int, double>> cost_per_multiplier;  ///< (multiplier, acc cost) tried
+  /// Plausibility of the result against MultiPosOptions::limits, evaluated in the
+  /// given raw conversions (before any `rescale_counts` re-expression).
+  std::vector<PlausibilityFinding> plausibility;
   std::vector<std::string> notes;
 };
 
-/// Acc and gyro series must share the time stamps (same length).
+/// Acc and gyro series must share the time stamps (same length). Fails with
+/// kBadInput (field = the raw-conversion option, message with the offending
+/// values) on an implausible result unless `fail_on_implausible` is false.
 Expected<MultiPosResult> CalibrateMultiPosition(const TriadSeries& acc, const TriadSeries& gyro,
                                                 const MultiPosOptions& opt);
 
