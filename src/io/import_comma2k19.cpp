@@ -245,6 +245,17 @@ Expected<ImportResult> ImportComma2k19(const std::string& folder, const LoadOpti
         g.lon_rad = gv->at(i, 1) * kDegToRad;
         g.h_m = gv->at(i, 4);
         g.fix = GnssFix::kSingle;
+        // Doppler speed over ground and bearing (deg from North): the
+        // horizontal velocity; no vertical velocity is logged, so v_U = 0
+        // with a 3 m/s sigma (any highway grade at these speeds), and 0.3 m/s
+        // horizontally (the receiver reports no accuracy; u-blox Doppler speed
+        // ~0.1 m/s, bearing ~0.5 deg at 20 m/s).
+        const double speed_mps = gv->at(i, 2), bearing_rad = gv->at(i, 5) * kDegToRad;
+        if (std::isfinite(speed_mps) && std::isfinite(bearing_rad) && speed_mps >= 0.0) {
+          g.has_velocity = true;
+          g.v_enu_mps = Vec3(speed_mps * std::sin(bearing_rad), speed_mps * std::cos(bearing_rad), 0.0);
+          g.sigma_vel_enu_mps = Vec3(0.3, 0.3, 3.0);
+        }
         s = gc.Check(g, gn + "value", rec);
       }
       if (!s) {
@@ -255,8 +266,9 @@ Expected<ImportResult> ImportComma2k19(const std::string& folder, const LoadOpti
       r.drive.gnss.push_back(g);
     }
     r.report.notes.push_back(
-        "comma2k19: u-blox fixes carry speed and bearing only (no vertical velocity, no accuracy): stored without "
-        "velocity, sigmas unknown; altitude taken as ellipsoidal");
+        "comma2k19: u-blox fixes carry speed and bearing only (no vertical velocity, no accuracy): horizontal "
+        "velocity from them (sigma 0.3 m/s), vertical 0 +- 3 m/s; position sigmas unknown; altitude taken as "
+        "ellipsoidal");
   }
   r.report.notes.push_back(gpst ? "comma2k19: boot clock mapped to GPS time with global_pose (offset " +
                                       std::to_string(offset_s) + " s); GNSS stamped by their UTC time + leap seconds"

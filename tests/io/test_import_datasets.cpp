@@ -145,6 +145,15 @@ TEST(DatasetComma2k19, ImuAndUbloxFixes) {
   EXPECT_GT(d.gnss.front().t_ns, d.imu.records.front().t_ns - kNsPerS);
   EXPECT_LT(d.gnss.back().t_ns, d.imu.records.back().t_ns + kNsPerS);
   EXPECT_NEAR(d.gnss[0].lat_rad * kRadToDeg, 37.4, 0.5);
+  // Horizontal velocity from the Doppler speed and bearing (7.8-20.1 m/s, SOURCE.md).
+  ASSERT_TRUE(d.gnss[0].has_velocity);
+  for (const auto& g : d.gnss) {
+    const double v_h = std::hypot(g.v_enu_mps.x(), g.v_enu_mps.y());
+    EXPECT_GT(v_h, 7.5);
+    EXPECT_LT(v_h, 20.5);
+    EXPECT_EQ(g.v_enu_mps.z(), 0.0);
+    EXPECT_EQ(g.sigma_vel_enu_mps.z(), 3.0);
+  }
 }
 
 TEST(DatasetImuTkXsens, RawCountsThroughCsvMapping) {
