@@ -190,8 +190,8 @@ nlohmann::json ToJson(const EskfConfig& c) {
   return j;
 }
 
-Expected<EskfConfig> EskfConfigFromJson(const nlohmann::json& j, const std::string& where) {
-  EskfConfig c;
+Expected<EskfConfig> EskfConfigFromJson(const nlohmann::json& j, const std::string& where, const EskfConfig& base) {
+  EskfConfig c = base;
   const Reader r(j, where);
   SINSID_TRY(r.Keys({"gyro_arw_deg_per_sqrt_h", "accel_vrw_ug_per_sqrt_hz", "gyro_bias_sigma_deg_per_h",
                      "gyro_bias_tau_s", "accel_bias_sigma_ug", "accel_bias_tau_s", "gyro_scale_sigma_ppm",

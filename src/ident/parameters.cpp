@@ -1,6 +1,7 @@
 // Parameter names, units and their place in ReplayConfig
 // (include/sinsid/ident/parameters.hpp).
 #include "sinsid/ident/parameters.hpp"
+#include "sinsid/replay/preset.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -360,6 +361,27 @@ Expected<std::vector<Parameter>> BindParameters(const std::vector<std::string>& 
     if (!std::isfinite(p.factory) || (p.def.transform == Transform::kLog && !(p.factory > 0))) {
       return Error{ErrorCode::kBadUsage, "parameters", 0, p.def.name,
                    "starting value " + std::to_string(p.factory) + " is not usable (log parameters need a value > 0)"};
+    }
+    // An IMU preset (ReplayConfig::preset) sets the default priors of the
+    // deterministic errors and the GM correlation-time bounds of its grade.
+    if (const replay::ImuPreset* g = start.preset.empty() ? nullptr : replay::FindImuPreset(start.preset)) {
+      const int q = p.def.quantity / 4;
+      if (q == kGyroTurnOn) {
+        p.def.prior_sigma = g->prior_gyro_turn_on_deg_per_h;
+        p.def.lower = -g->gyro_turn_on_bound_deg_per_h;
+        p.def.upper = g->gyro_turn_on_bound_deg_per_h;
+      } else if (q == kAccelTurnOn) {
+        p.def.prior_sigma = g->prior_accel_turn_on_ug;
+      } else if (q == kGyroSf || q == kAccelSf) {
+        p.def.prior_sigma = g->prior_scale_factor_ppm;
+      } else if (q == kGyroMis || q == kAccelMis) {
+        p.def.prior_sigma = g->prior_misalignment_arcsec;
+      } else if (q == kDriftTau || q == kBiasTau) {
+        p.def.lower = g->tau_lower_s;
+        p.def.upper = g->tau_upper_s;
+      } else if (q == kDriftSigma) {
+        p.def.upper = std::max(p.def.upper, 10.0 * g->gyro_drift_sigma_deg_per_h);
+      }
     }
     p.lower = std::min(p.def.lower, p.factory);
     p.upper = std::max(p.def.upper, p.factory);

@@ -31,6 +31,56 @@ Timing ResolveTiming(const io::Drive& d, const ReplayConfig& c) {
   return t;
 }
 
+/// Automatic timing diagram (alignment.method auto without a timing in the
+/// drive or the config): the static prefix of the drive from 1-s blocks of
+/// the raw IMU (per-axis standard deviation of f and omega) and the GNSS
+/// speed. Long enough (>= 30 s): coarse over its first quarter (at most 30 s),
+/// fine to 1 s before it ends, navigation from there; else no static start.
+struct AutoTiming {
+  bool has_static = false;
+  Timing tm{};
+  double static_s = 0.0;
+};
+
+AutoTiming ScanStaticStart(const io::Drive& d, const ReplayConfig& c) {
+  AutoTiming a;
+  const auto& recs = d.imu.records;
+  const bool inc_g = d.imu.gyro_signal == io::GyroSignal::kAngleIncrement_rad;
+  const bool inc_a = d.imu.accel_signal == io::AccelSignal::kVelocityIncrement_mps;
+  const TimeNs t0 = recs.front().t_ns, block_ns = kNsPerS;
+  size_t gk = 0, i = 1;
+  TimeNs end_ns = t0;
+  while (i < recs.size()) {
+    Vec3 sf = Vec3::Zero(), sf2 = Vec3::Zero(), sw = Vec3::Zero(), sw2 = Vec3::Zero();
+    int n = 0;
+    const TimeNs block_end = end_ns + block_ns;
+    for (; i < recs.size() && recs[i].t_ns <= block_end; ++i) {
+      const double dt = NsToS(recs[i].t_ns - recs[i - 1].t_ns);
+      if (!(dt > 0)) continue;
+      const Vec3 w = Vec3(recs[i].gyro[0], recs[i].gyro[1], recs[i].gyro[2]) / (inc_g ? dt : 1.0);
+      const Vec3 f = Vec3(recs[i].accel[0], recs[i].accel[1], recs[i].accel[2]) / (inc_a ? dt : 1.0);
+      sf += f, sf2 += f.cwiseAbs2(), sw += w, sw2 += w.cwiseAbs2(), ++n;
+    }
+    if (n < 2) break;
+    const double f_std = std::sqrt(std::max(0.0, (sf2 / n - (sf / n).cwiseAbs2()).maxCoeff()));
+    const double w_std = std::sqrt(std::max(0.0, (sw2 / n - (sw / n).cwiseAbs2()).maxCoeff()));
+    bool moving = f_std > c.auto_static_f_std_mps2 || w_std > c.auto_static_omega_std_radps;
+    for (; gk < d.gnss.size() && d.gnss[gk].t_ns + SToNs(c.gnss_time_offset_s) <= block_end; ++gk) {
+      const auto& g = d.gnss[gk];
+      if (g.has_velocity && std::hypot(g.v_enu_mps.x(), g.v_enu_mps.y()) > c.auto_static_speed_mps) moving = true;
+    }
+    if (moving) break;
+    end_ns = block_end;
+  }
+  a.static_s = NsToS(end_ns - t0);
+  if (a.static_s >= 30.0) {
+    a.has_static = true;
+    const TimeNs coarse_len = std::min<TimeNs>(SToNs(30.0), (end_ns - t0) / 4);
+    a.tm = {t0, t0 + coarse_len, end_ns - kNsPerS};
+  }
+  return a;
+}
+
 bool InWindow(const std::vector<OutageWindow>& w, TimeNs t_ns, size_t* idx) {
   const double t = NsToS(t_ns);
   for (size_t i = 0; i < w.size(); ++i) {
@@ -96,7 +146,14 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
   using Kf = filter::EskfT<N>;
   using L = typename Kf::Layout;
   const earth::Ellipsoid ell = earth::Ellipsoid::Wgs84();
-  const Timing tm = ResolveTiming(d, c);
+  Timing tm = ResolveTiming(d, c);
+  const bool timing_given =
+      d.meta.timing.present || c.coarse_start_s >= 0 || c.fine_start_s >= 0 || c.navigation_start_s >= 0;
+  std::optional<AutoTiming> auto_timing;
+  if (c.alignment_method == AlignmentMethod::kAuto && !timing_given) {
+    auto_timing = ScanStaticStart(d, c);
+    if (auto_timing->has_static) tm = auto_timing->tm;
+  }
 
   auto pp = sensor::PrimaryProcessor::Create(c.primary, sensor::ImuStreamInfo::FromDrive(d), c.calibration);
   if (!pp) return pp.error();
@@ -151,9 +208,16 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
   auto gnss_t_ns = [&](size_t k) { return d.gnss[k].t_ns + gnss_offset_ns; };
 
   enum class Phase { kCoarse, kFine, kMotion, kNav } phase =
-      c.alignment_method == AlignmentMethod::kInMotion ? Phase::kMotion : Phase::kCoarse;
+      c.alignment_method == AlignmentMethod::kInMotion || (auto_timing && !auto_timing->has_static) ? Phase::kMotion
+                                                                                                    : Phase::kCoarse;
   out->alignment.method = phase == Phase::kMotion ? "in_motion" : "static";
   out->alignment.method_reason = c.alignment_method == AlignmentMethod::kAuto ? "" : "configured";
+  if (auto_timing && !auto_timing->has_static) {
+    char buf[200];
+    std::snprintf(buf, sizeof buf, "in_motion: no static start (%.1f s at rest before the first motion, 30 s needed)",
+                  auto_timing->static_s);
+    out->alignment.method_reason = buf;
+  }
   align::InMotionWindow motion_win;
   std::optional<align::InMotionFix> motion_prev;
   TimeNs nav_start_ns = tm.nav_ns;
@@ -187,8 +251,14 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
   // End of the coarse window: TRIAD leveling + gyrocompassing (align::CoarseAlign).
   // Auto: gyrocompass only at rest and when the gyros resolve Earth rate
   // within the fine window; else wait for motion. Returns true for static.
-  auto choose_static = [&]() -> bool {
-    char buf[400];
+  auto choose_static = [&](const AutoTiming* at) -> bool {
+    char buf[600];
+    std::string timing_note;
+    if (at) {  // the timing was chosen here: say so, with the static start found
+      std::snprintf(buf, sizeof buf, "; automatic timing: %.1f s at rest at the start, coarse %.1f-%.1f s, fine to %.1f s",
+                    at->static_s, NsToS(tm.coarse_ns), NsToS(tm.fine_ns), NsToS(tm.nav_ns));
+      timing_note = buf;
+    }
     double v_max = 0.0;
     int n_fix = 0;
     for (size_t k = 0; k < d.gnss.size(); ++k) {
@@ -205,7 +275,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
                     "in_motion: the coarse window is not at rest (GNSS speed up to %.3g m/s over %d fixes, "
                     "f_b std %.3g m/s^2, omega std %.3g deg/s, |f| - g %.3g m/s^2)",
                     v_max, n_fix, f_std, w_std * kRadToDeg, g_dev);
-      out->alignment.method_reason = buf;
+      out->alignment.method_reason = buf + timing_note;
       return false;
     }
     // Gyrocompassing: heading error = eps_E / (Omega_ie cos lat) (Titterton & Weston 10.2.1).
@@ -219,7 +289,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
                     "ARW %.3g deg/sqrt(h) over %.0f s, horizontal Earth rate %.3g deg/h) > %.3g deg",
                     sigma_head * kRadToDeg, drift / kDegPerHToRadPerS, arw * kRadToDeg * 60.0, T_fine_s,
                     omega_h / kDegPerHToRadPerS, c.auto_max_gyrocompass_heading_sigma_rad * kRadToDeg);
-      out->alignment.method_reason = buf;
+      out->alignment.method_reason = buf + timing_note;
       return false;
     }
     std::snprintf(buf, sizeof buf,
@@ -227,7 +297,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
                   "heading to %.3g deg",
                   f_std, w_std * kRadToDeg, n_fix ? ", GNSS speed below the threshold" : ", no GNSS velocity",
                   sigma_head * kRadToDeg);
-    out->alignment.method_reason = buf;
+    out->alignment.method_reason = buf + timing_note;
     return true;
   };
   auto end_coarse = [&]() -> Status {
@@ -384,7 +454,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
         coarse.Add(inc);
         continue;
       }
-      if (c.alignment_method == AlignmentMethod::kAuto && !choose_static()) {
+      if (c.alignment_method == AlignmentMethod::kAuto && !choose_static(auto_timing ? &*auto_timing : nullptr)) {
         out->alignment.method = "in_motion";
         phase = Phase::kMotion;
       } else {
@@ -531,6 +601,22 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
         ++truth_n;
       }
     }
+  }
+  if (phase == Phase::kMotion) {
+    int with_v = 0;
+    double v_max = 0.0;
+    for (const auto& g : d.gnss) {
+      if (!g.has_velocity) continue;
+      ++with_v;
+      v_max = std::max(v_max, std::hypot(g.v_enu_mps.x(), g.v_enu_mps.y()));
+    }
+    char buf[300];
+    std::snprintf(buf, sizeof buf,
+                  "in-motion alignment (%s) found no GNSS interval of >= %.3g s with velocity at >= %.3g m/s: "
+                  "%d of %zu fixes have a velocity, fastest %.3g m/s",
+                  out->alignment.method_reason.c_str(), c.in_motion_window_s, c.in_motion_min_speed_mps, with_v,
+                  d.gnss.size(), v_max);
+    return BadInput(d.meta.name, 0, "alignment", buf);
   }
   if (phase != Phase::kNav) {
     return BadInput(d.meta.name, 0, "timing", "drive ends before the alignment is complete");

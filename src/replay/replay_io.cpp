@@ -8,6 +8,7 @@
 #include "sinsid/io/drive_file.hpp"
 #include "sinsid/io/summary.hpp"
 #include "sinsid/replay/replay.hpp"
+#include "sinsid/replay/preset.hpp"
 
 namespace sinsid::replay {
 namespace {
@@ -23,13 +24,20 @@ nlohmann::json V3(const Vec3& v) { return {v.x(), v.y(), v.z()}; }
 Expected<ReplayConfig> ReplayConfigFromJson(const nlohmann::json& j, const std::string& where) {
   ReplayConfig c;
   if (!j.is_object()) return KeyError(where, "", "config must be a JSON object");
-  static const char* kKeys[] = {"calibration", "primary", "filter", "states", "mechanization", "timing",
+  static const char* kKeys[] = {"preset", "calibration", "primary", "filter", "states", "mechanization", "timing",
                                 "outages", "outage_every", "output", "schema", "comment",
                                 "gnss_lever_arm_b_m", "identification", "alignment"};
   for (const auto& [k, v] : j.items()) {
     if (std::find(std::begin(kKeys), std::end(kKeys), k) == std::end(kKeys)) return KeyError(where, k, "unknown key");
   }
   try {
+    // The preset first: every other key overrides what it sets.
+    if (j.contains("preset")) {
+      const std::string name = j["preset"].get<std::string>();
+      const ImuPreset* p = FindImuPreset(name);
+      if (p == nullptr) return KeyError(where, "preset", "unknown preset '" + name + "' (navigation, tactical, mems)");
+      ApplyImuPreset(*p, &c);
+    }
     if (j.contains("calibration")) {
       auto cal = sensor::ImuCalibrationFromJson(j["calibration"], where + ": calibration");
       if (!cal) return cal.error();
@@ -41,7 +49,7 @@ Expected<ReplayConfig> ReplayConfigFromJson(const nlohmann::json& j, const std::
       c.primary = *p;
     }
     if (j.contains("filter")) {
-      auto f = filter::EskfConfigFromJson(j["filter"], where + ": filter");
+      auto f = filter::EskfConfigFromJson(j["filter"], where + ": filter", c.filter);
       if (!f) return f.error();
       c.filter = *f;
     }
@@ -131,6 +139,7 @@ Expected<ReplayConfig> ReplayConfigFromJson(const nlohmann::json& j, const std::
 
 nlohmann::json ToJson(const ReplayConfig& c) {
   nlohmann::json j;
+  if (!c.preset.empty()) j["preset"] = c.preset;  // recorded; every value it set is written below
   j["calibration"] = sensor::ToJson(c.calibration);
   j["primary"] = sensor::ToJson(c.primary);
   j["filter"] = filter::ToJson(c.filter);

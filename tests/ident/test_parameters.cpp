@@ -112,6 +112,32 @@ TEST(Parameters, PerDriveOnlyWhenAskedAndEveryParameterHasAPrior) {
   EXPECT_EQ((*two)[4].lower, 30.0);  // a 1-s "drift" is white noise
 }
 
+// An IMU preset sets the default priors and bounds of its grade (issue 13):
+// the hold decisions (information gain = prior sigma / posterior sigma) follow it.
+TEST(Parameters, PresetSetsDefaultPriorsAndBounds) {
+  auto l = ExpandParameterList("gyro.z.turn_on_bias_deg_per_h,accel.x.turn_on_bias_ug,gyro.z.scale_factor_ppm,"
+                               "gyro.z.misalignment_x_arcsec,gyro.all.drift_tau_s");
+  ASSERT_TRUE(l.ok());
+  replay::ReplayConfig nav, mems;
+  mems.preset = "mems";
+  auto a = BindParameters(*l, nav), b = BindParameters(*l, mems);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_EQ((*a)[0].prior->sigma, 1.0);
+  EXPECT_EQ((*b)[0].prior->sigma, 1800.0);
+  EXPECT_EQ((*b)[0].upper, 36000.0);
+  EXPECT_EQ((*b)[1].prior->sigma, 20000.0);
+  EXPECT_EQ((*b)[2].prior->sigma, 20000.0);
+  EXPECT_EQ((*b)[3].prior->sigma, 3600.0);
+  EXPECT_EQ((*a)[4].lower, 30.0);
+  EXPECT_EQ((*b)[4].lower, 5.0);
+  // A factory sigma stated in the config still wins over the preset.
+  mems.calibration.gyro.scale_factor_sigma = Vec3(-1.0, -1.0, 500e-6);
+  auto c = BindParameters(*l, mems);
+  ASSERT_TRUE(c.ok());
+  EXPECT_NEAR((*c)[2].prior->sigma, 500.0, 1e-9);
+  EXPECT_EQ((*c)[2].prior->source, "factory");
+}
+
 // The stated sigmas round-trip through the config JSON.
 TEST(Parameters, FactorySigmasRoundTripThroughTheCalibrationJson) {
   nlohmann::json j = {{"gyro", {{"scale_factor_ppm", {1, 2, 3}}, {"scale_factor_ppm_sigma", {nullptr, 20, 30}},

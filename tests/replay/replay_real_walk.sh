@@ -2,9 +2,10 @@
 # Real data (../shared/datasets/rtklibexplorer-walk0827): the IMU CSV (with its
 # RTKLIB .tag time mapping) and the RTKLIB .pos solution merged into one drive
 # by `sinsid import csv ... --gnss rtklib-pos:FILE`, then replayed to the end
-# with programmed GNSS outages scored against the RTK fixes (only that it runs
-# and scores every outage with its RTK epochs: no accuracy is claimed on this
-# hand-held walk). Also: merging
+# with programmed GNSS outages scored against the RTK fixes: with the default
+# (navigation-grade, static) settings only that it runs and scores (km after
+# 5 s: a MEMS gyro cannot gyrocompass); with the mems preset and in-motion
+# alignment, the outage errors are bounded. Also: merging
 # streams on different time bases, or into a drive that has GNSS, is refused.
 set -euo pipefail
 sinsid=$1 src=$2 data=$3 work=$4
@@ -37,6 +38,29 @@ for o in out:
 print("walk: %d IMU records (measured %.3f Hz, nominal %g Hz, every %d -> nav %.4g Hz), %d RTK epochs, %d outages of 5 s, end dS vs RTK: %s m" %
       (imu, rate["measured_hz"], rate["nominal_hz"], rate["decimation"], rate["nav_rate_hz"], gnss, len(out),
        ", ".join("%.2f" % o["end_circular_error_m"] for o in out)))
+PY
+# The same walk as what it is, a MEMS unit that never stands still for 30 s:
+# the mems preset (alignment auto -> in motion from the RTK velocity, from
+# 1 m/s: a walk), 5-s and 10-s outages scored against the RTK fixes.
+echo '{"preset": "mems", "alignment": {"min_speed_mps": 1.0}}' > "$work/mems.json"
+for o in 5 10; do
+  "$sinsid" replay "$work/walk.sdrv" --config "$work/mems.json" --outage-every "30:$o" -o "$work/mems$o" 2>/dev/null
+done
+python3 - "$work" <<'PY'
+import csv, json, math, sys
+w = sys.argv[1]
+for o, limit in ((5, 3.0), (10, 8.0)):
+    s = json.load(open(f"{w}/mems{o}/summary.json"))
+    z = [float(r[k]) ** 2 for r in csv.DictReader(open(f"{w}/mems{o}/innovations.csv")) if r["outcome"] != "rejected"
+         for k in ("z_e", "z_n", "z_u")]
+    f, al = s["filter"], s["alignment"]
+    assert al["method"] == "in_motion", al
+    ends = [x["end_circular_error_m"] for x in s["outages"]]
+    n = f["updates_accepted"] + f["updates_rejected"]
+    print(f"walk, mems preset, in motion (heading {al['heading_deg']:.1f} +- {al['heading_sigma_deg']:.1f} deg): "
+          f"{o}-s outages end dS vs RTK " + ", ".join(f"{e:.2f}" for e in ends) +
+          f" m; rejected {f['updates_rejected']} of {n}, normalized innovation RMS {math.sqrt(sum(z) / len(z)):.2f}")
+    assert len(ends) >= 2 and max(ends) < limit, ends
 PY
 # Refusals (exit 2, the GNSS file named): a drive that already has GNSS, a time-base mismatch, bad syntax.
 set +e

@@ -158,13 +158,39 @@ TEST(AlignInMotion, WideInitialHeadingErrorConverges) {
 TEST(AlignAuto, ChoosesInMotionWhenDrivingAndSaysWhy) {
   const auto& s = MemsCar();
   ReplayConfig c = MemsConfig();
-  c.alignment_method = AlignmentMethod::kAuto;  // coarse window 0-60 s: the car drives from 5 s
+  c.alignment_method = AlignmentMethod::kAuto;
   c.record_series = false;
+  // No timing anywhere: the automatic timing finds 5 s at rest, too short.
   auto r = Replay(s.drive, c);
   ASSERT_TRUE(r.ok()) << r.error().ToString();
   EXPECT_EQ(r->alignment.method, "in_motion");
-  EXPECT_NE(r->alignment.method_reason.find("not at rest"), std::string::npos) << r->alignment.method_reason;
-  EXPECT_GT(r->alignment.navigation_start_s, 60.0);
+  EXPECT_NE(r->alignment.method_reason.find("no static start"), std::string::npos) << r->alignment.method_reason;
+  EXPECT_LT(r->alignment.navigation_start_s, 12.0);  // at 5 m/s, during the first acceleration
+  // A stated timing whose coarse window is in motion: the window says so.
+  c.coarse_start_s = 0;
+  c.fine_start_s = 40;
+  c.navigation_start_s = 60;
+  auto m = Replay(s.drive, c);
+  ASSERT_TRUE(m.ok()) << m.error().ToString();
+  EXPECT_EQ(m->alignment.method, "in_motion");
+  EXPECT_NE(m->alignment.method_reason.find("not at rest"), std::string::npos) << m->alignment.method_reason;
+  EXPECT_GT(m->alignment.navigation_start_s, 40.0);
+}
+
+// Automatic timing: a FOG drive whose file states no timing diagram. The 150 s
+// at rest are found; coarse over the first 30 s, fine to 1 s before moving.
+TEST(AlignAuto, FindsTheStaticStartWhenNoTimingIsGiven) {
+  sim::SimulationResult s = test::Simulate(test::ShortScenarioJson(32, 1));
+  s.drive.meta.timing.present = false;
+  ReplayConfig c = test::ConfigFor();
+  c.alignment_method = AlignmentMethod::kAuto;
+  c.record_series = false;
+  auto r = Replay(s.drive, c);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  EXPECT_EQ(r->alignment.method, "static");
+  EXPECT_NE(r->alignment.method_reason.find("automatic timing: 150"), std::string::npos) << r->alignment.method_reason;
+  EXPECT_NEAR(r->alignment.navigation_start_s, 149.0, 1.01);
+  EXPECT_LT(r->alignment.heading_sigma_deg, 2.0);
 }
 
 TEST(AlignAuto, MemsGyrosAtRestCannotGyrocompass) {

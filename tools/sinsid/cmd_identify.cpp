@@ -55,7 +55,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
   struct Args {
     std::vector<std::string> drives, truths, holdout;
     std::string config, params = "gm,biases,scale_factors,misalignments", solver = "auto", objective = "likelihood", priors,
-                param_config, out, loss = "none";
+                param_config, out, loss = "none", preset;
     int max_rounds = 1, max_iterations = 10, max_evals = 120, threads = 2, starts = 1, restarts = 10;
     double max_time_s = 1e9, min_gain = 2.0;
     bool force = false, list = false, quiet = false, report = false;
@@ -74,6 +74,8 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
       ->capture_default_str();
   sub->add_option("--priors", a->priors, "noise-priors.json of `sinsid allan` (priors of matching parameters)");
   sub->add_option("--param-config", a->param_config, "JSON with bounds/priors/per_drive per parameter name");
+  sub->add_option("--preset", a->preset, "IMU grade preset navigation | tactical | mems: replay noise model and "
+                  "alignment, default priors and bounds of the parameters (config keys override it)");
   sub->add_option("--holdout", a->holdout, "cross-validation drive: scored before/after, never fitted (repeatable)");
   sub->add_option("--truth", a->truths, "truth of each DRIVE in order: simulator truth file or gnss-ins-sim folder (adds INS-minus-truth scores)");
   sub->add_option("--max-rounds", a->max_rounds, "auto: rounds of the deterministic and stochastic stages before the joint stage")
@@ -117,10 +119,15 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
       ctx.tool_version = SINSID_VERSION;
       ctx.git_hash = SINSID_GIT_HASH;
       ctx.started_utc = started;
+      nlohmann::json cj = nlohmann::json::object();
       if (!a->config.empty()) {
         auto j = ReadJson(a->config);
         if (!j) return Fail(j.error());
-        auto c = replay::ReplayConfigFromJson(*j, a->config);
+        cj = *j;
+      }
+      if (Status s = MergePresetOption(a->preset, a->config, &cj); !s) return Fail(s.error());
+      if (!cj.empty()) {
+        auto c = replay::ReplayConfigFromJson(cj, a->config.empty() ? "--preset" : a->config);
         if (!c) return Fail(c.error());
         cfg = *c;
       }

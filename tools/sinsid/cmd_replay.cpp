@@ -3,6 +3,7 @@
 // T: our simulator's truth file, or a gnss-ins-sim output folder.
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <fstream>
 #include <iostream>
 
@@ -34,7 +35,7 @@ bool ParsePair(const std::string& s, double* a, double* b) {
 void Register_replay(CLI::App& app, CommandRegistry& reg) {
   auto* sub = app.add_subcommand("replay", "Replay a drive through primary processing, alignment, mechanization and the Kalman filter");
   struct Args {
-    std::string drive, config, out;
+    std::string drive, config, out, preset;
     std::vector<std::string> outages;
     std::string every;
     std::string truth;
@@ -43,6 +44,8 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
   auto a = std::make_shared<Args>();
   sub->add_option("DRIVE", a->drive, "binary drive (.sdrv)")->required();
   sub->add_option("--config", a->config, "replay config JSON (see schemas/replay-config.schema.json)");
+  sub->add_option("--preset", a->preset, "IMU grade preset navigation | tactical | mems (noise model, alignment "
+                  "method; the config's keys override it; docs/replay.md)");
   sub->add_option("--outage", a->outages, "programmed GNSS outage START_S:LENGTH_S (repeatable)");
   sub->add_option("--outage-every", a->every, "periodic outages PERIOD_S:LENGTH_S after navigation starts");
   sub->add_option("-o,--output", a->out, "output folder")->required();
@@ -59,13 +62,17 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
         if (Status s = CheckRunReportWritable(a->out, a->force); !s) return Fail(s.error());
       }
       replay::ReplayConfig cfg;
+      nlohmann::json j = nlohmann::json::object();
       if (!a->config.empty()) {
         std::ifstream in(a->config);
         if (!in) return Fail(IoError(a->config, "cannot open config"));
-        nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+        j = nlohmann::json::parse(in, nullptr, false);
         if (j.is_discarded()) return Fail(BadInput(a->config, 0, "", "not valid JSON"));
+      }
+      if (Status s = MergePresetOption(a->preset, a->config, &j); !s) return Fail(s.error());
+      if (!j.empty()) {
         // A calibration.json written by `sinsid identify` wraps the config.
-        auto c = replay::ReplayConfigFromJson(j, a->config);
+        auto c = replay::ReplayConfigFromJson(j, a->config.empty() ? "--preset" : a->config);
         if (!c) return Fail(c.error());
         cfg = *c;
       }
@@ -104,6 +111,12 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
         std::cerr << ", smoothed vs truth: max in outages " << r->truth_smoothed_outage_max_m << " m";
       }
       std::cerr << ", " << wall << " s -> " << a->out << "\n";
+      // Which alignment ran and why; the IMU rate the decimation used.
+      std::fprintf(stderr, "  alignment %s at %.3f s (%s); heading %.3f +- %.3g deg\n",
+                   r->alignment.method.c_str(), r->alignment.navigation_start_s, r->alignment.method_reason.c_str(),
+                   r->alignment.heading_deg, r->alignment.heading_sigma_deg);
+      std::fprintf(stderr, "  imu rate measured %.6g Hz, nominal %.6g Hz, every %d -> nav %.6g Hz\n",
+                   r->imu_rate.measured_hz, r->imu_rate.nominal_hz, r->imu_rate.decimation, r->imu_rate.nav_rate_hz);
       if (a->report) {
         // The drive just replayed (GNSS and raw-rate figures); truth curves from
         // a simulator truth file (a gnss-ins-sim folder has no sensor errors).

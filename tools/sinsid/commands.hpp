@@ -1,6 +1,7 @@
 #pragma once
 // Each subcommand lives in its own cmd_<name>.cpp and registers a callback.
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 
 #include <filesystem>
 #include <fstream>
@@ -30,6 +31,19 @@ inline Status WriteText(const std::filesystem::path& p, const std::string& text,
   if (std::filesystem::exists(p) && !force) return IoError(p.string(), "exists (use --force to overwrite)");
   std::ofstream f(p);
   if (!f || !(f << text)) return IoError(p.string(), "cannot write");
+  return {};
+}
+
+/// --preset NAME into a replay config object: sets "preset"; a config that
+/// names a different preset is an error (which one would be meant?).
+inline Status MergePresetOption(const std::string& preset, const std::string& config_path, nlohmann::json* j) {
+  if (preset.empty()) return {};
+  if (!j->is_object()) return BadInput(config_path, 0, "", "config must be a JSON object");
+  if (j->contains("preset") && (*j)["preset"] != preset) {
+    return Error{ErrorCode::kBadUsage, config_path, 0, "preset",
+                 "config says preset " + (*j)["preset"].dump() + ", --preset says \"" + preset + "\""};
+  }
+  (*j)["preset"] = preset;
   return {};
 }
 

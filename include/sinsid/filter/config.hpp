@@ -97,6 +97,8 @@ struct EskfConfig {
 nlohmann::json ToJson(const EskfConfig& c);
 /// Parse; missing keys keep defaults; unknown keys and bad values are errors
 /// naming the key, prefixed by `where` (e.g. "config.json: filter").
-Expected<EskfConfig> EskfConfigFromJson(const nlohmann::json& j, const std::string& where);
+/// Missing keys keep the values of `base` (the defaults, or an IMU preset's).
+Expected<EskfConfig> EskfConfigFromJson(const nlohmann::json& j, const std::string& where,
+                                        const EskfConfig& base = EskfConfig{});
 
 }  // namespace sinsid::filter

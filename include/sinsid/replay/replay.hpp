@@ -36,6 +36,9 @@ enum class AlignmentMethod {
 };
 
 struct ReplayConfig {
+  /// IMU grade preset applied before the config's own keys ("" = none, the
+  /// navigation-grade defaults; replay/preset.hpp). JSON "preset".
+  std::string preset;
   sensor::ImuCalibration calibration;             ///< factory calibration (sensor frame)
   sensor::PrimaryProcessingConfig primary;        ///< robust filter, smoothing, decimation
   filter::EskfConfig filter;                      ///< error-state KF (alpha, sigma, gates...)
