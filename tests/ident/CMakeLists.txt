@@ -16,3 +16,6 @@ if(SINSID_PYTHON3_IDENT)
            $<TARGET_FILE:sinsid> ${SINSID_SHARED_DATASETS} ${PROJECT_BINARY_DIR}/test_scratch/identify_flights)
   set_tests_properties(identify_flights PROPERTIES LABELS "data;validation" SKIP_RETURN_CODE 77 TIMEOUT 900)
 endif()
+add_test(NAME identify_mems COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/identify_mems.sh
+         $<TARGET_FILE:sinsid> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_scratch/identify_mems)
+set_tests_properties(identify_mems PROPERTIES LABELS validation TIMEOUT 600)
