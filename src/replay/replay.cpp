@@ -221,6 +221,8 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
   align::InMotionWindow motion_win;
   std::optional<align::InMotionFix> motion_prev;
   TimeNs nav_start_ns = tm.nav_ns;
+  align::StaticAccumulator zupt_win;  // ZUPT detection window (navigation)
+  TimeNs next_nhc_ns = 0;
   align::StaticAccumulator coarse;
   align::FineAlignConfig fa_cfg;
   fa_cfg.gyro_arw_rad_per_sqrt_s = fcfg.gyro_arw_rad_per_sqrt_s;
@@ -547,6 +549,47 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     mech.Update(inc);
     kf.Predict(inc, mech.state());
 
+    // Land-vehicle aiding (ReplayConfig::zupt, nhc; off by default).
+    auto apply_generic = [&](const Vec3& nu, const typename Kf::Mat3N& H, const Mat3& R) -> bool {
+      nav = mech.state();
+      const filter::UpdateReport u = kf.UpdateGeneric(nu, H, R, fcfg.gnss.action, fcfg.gnss.chi2_threshold, &nav);
+      const bool applied = u.outcome != filter::UpdateOutcome::kRejected && u.outcome != filter::UpdateOutcome::kSkipped;
+      if (applied) mech.Reset(nav);
+      return applied;
+    };
+    if (c.zupt) {
+      zupt_win.Add(inc);
+      if (zupt_win.sum_dt_s >= c.zupt_window_s - 0.5 * inc.dt_s) {
+        if (zupt_win.f_std_mps2() < c.zupt_f_std_mps2 && zupt_win.omega_std_radps() < c.zupt_omega_std_radps) {
+          // Zero velocity: nu = 0 - v_n, H = [0 I 0 ...].
+          typename Kf::Mat3N H = Kf::Mat3N::Zero();
+          H.template block<3, 3>(0, L::kVel).setIdentity();
+          if (apply_generic(-mech.state().v_n_mps, H, Mat3::Identity() * (c.zupt_sigma_mps * c.zupt_sigma_mps))) {
+            ++out->zupt_updates;
+          }
+        }
+        zupt_win = align::StaticAccumulator{};
+      }
+    }
+    if (c.nhc && t >= next_nhc_ns) {
+      next_nhc_ns = t + SToNs(1.0 / c.nhc_rate_hz);
+      const ins::NavState& st = mech.state();
+      if (st.v_n_mps.head<2>().norm() >= c.nhc_min_speed_mps) {
+        // v_b = R_b_n v_n; truth v_b ~ v_b + R_b_n dv + R_b_n [v_n x] phi (phi: truth minus
+        // estimate, R_n_b_true = Exp(phi) R_n_b). Rows y, z measured 0; row x carries nothing.
+        const Mat3 R_b_n = st.q_n_b.toRotationMatrix().transpose();
+        const Vec3 v_b = R_b_n * st.v_n_mps;
+        typename Kf::Mat3N H = Kf::Mat3N::Zero();
+        const Mat3 Hv = R_b_n, Hphi = R_b_n * Skew(st.v_n_mps);
+        for (int row = 1; row < 3; ++row) {
+          H.template block<1, 3>(row, L::kVel) = Hv.row(row);
+          H.template block<1, 3>(row, L::kAtt) = Hphi.row(row);
+        }
+        const Mat3 R = Vec3(1.0, c.nhc_sigma_mps * c.nhc_sigma_mps, c.nhc_sigma_mps * c.nhc_sigma_mps).asDiagonal();
+        if (apply_generic(Vec3(0.0, -v_b.y(), -v_b.z()), H, R)) ++out->nhc_updates;
+      }
+    }
+
     // Navigation: GNSS epochs up to this navigation epoch.
     while (gi < d.gnss.size() && gnss_t_ns(gi) <= t) {
       io::GnssEpoch stamped = d.gnss[gi];
@@ -688,6 +731,11 @@ bool ReplayConfig::IsValid(std::string* why) const {
   if (states != 15 && states != 21 && states != 33 && states != 36) return fail("states: must be 15, 21, 33 or 36");
   if (default_coarse_s <= 0) return fail("timing.default_coarse_s: must be > 0");
   if (!(in_motion_window_s > 0.0 && in_motion_window_s <= 2.0)) return fail("alignment.window_s: must be in (0, 2]");
+  if (!(zupt_sigma_mps > 0.0) || !(zupt_window_s >= 0.05 && zupt_window_s <= 10.0) || !(zupt_f_std_mps2 > 0.0) ||
+      !(zupt_omega_std_radps > 0.0))
+    return fail("aiding.zupt: sigma, thresholds > 0 and window_s in [0.05, 10]");
+  if (!(nhc_sigma_mps > 0.0) || !(nhc_rate_hz > 0.0 && nhc_rate_hz <= 1000.0) || !(nhc_min_speed_mps >= 0.0))
+    return fail("aiding.nhc: sigma > 0, rate_hz in (0, 1000], min_speed_mps >= 0");
   if (!(in_motion_min_speed_mps >= 0.5 && in_motion_min_speed_mps <= 300.0))
     return fail("alignment.min_speed_mps: must be in [0.5, 300]");
   if (!(in_motion_sideslip_sigma_rad > 0.0 && in_motion_sideslip_sigma_rad < 0.8))

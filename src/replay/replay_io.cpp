@@ -26,7 +26,7 @@ Expected<ReplayConfig> ReplayConfigFromJson(const nlohmann::json& j, const std::
   if (!j.is_object()) return KeyError(where, "", "config must be a JSON object");
   static const char* kKeys[] = {"preset", "calibration", "primary", "filter", "states", "mechanization", "timing",
                                 "outages", "outage_every", "output", "schema", "comment",
-                                "gnss_lever_arm_b_m", "identification", "alignment"};
+                                "gnss_lever_arm_b_m", "identification", "alignment", "aiding"};
   for (const auto& [k, v] : j.items()) {
     if (std::find(std::begin(kKeys), std::end(kKeys), k) == std::end(kKeys)) return KeyError(where, k, "unknown key");
   }
@@ -95,6 +95,30 @@ Expected<ReplayConfig> ReplayConfigFromJson(const nlohmann::json& j, const std::
         else return KeyError(where, "alignment." + k, "unknown key");
       }
     }
+    if (j.contains("aiding")) {
+      for (const auto& [k, v] : j["aiding"].items()) {
+        if (k == "zupt") {
+          for (const auto& [kk, vv] : v.items()) {
+            if (kk == "enabled") c.zupt = vv.get<bool>();
+            else if (kk == "sigma_mps") c.zupt_sigma_mps = vv.get<double>();
+            else if (kk == "window_s") c.zupt_window_s = vv.get<double>();
+            else if (kk == "f_std_mps2") c.zupt_f_std_mps2 = vv.get<double>();
+            else if (kk == "omega_std_deg_per_s") c.zupt_omega_std_radps = vv.get<double>() * kDegToRad;
+            else return KeyError(where, "aiding.zupt." + kk, "unknown key");
+          }
+        } else if (k == "nhc") {
+          for (const auto& [kk, vv] : v.items()) {
+            if (kk == "enabled") c.nhc = vv.get<bool>();
+            else if (kk == "sigma_mps") c.nhc_sigma_mps = vv.get<double>();
+            else if (kk == "rate_hz") c.nhc_rate_hz = vv.get<double>();
+            else if (kk == "min_speed_mps") c.nhc_min_speed_mps = vv.get<double>();
+            else return KeyError(where, "aiding.nhc." + kk, "unknown key");
+          }
+        } else {
+          return KeyError(where, "aiding." + k, "unknown key (zupt, nhc)");
+        }
+      }
+    }
     if (j.contains("gnss_lever_arm_b_m")) {
       const auto& l = j["gnss_lever_arm_b_m"];
       if (!l.is_array() || l.size() != 3) return KeyError(where, "gnss_lever_arm_b_m", "expected [x, y, z] in metres, body axes");
@@ -157,6 +181,11 @@ nlohmann::json ToJson(const ReplayConfig& c) {
                     {"static_speed_mps", c.auto_static_speed_mps},
                     {"static_f_std_mps2", c.auto_static_f_std_mps2},
                     {"static_omega_std_deg_per_s", c.auto_static_omega_std_radps * kRadToDeg}};
+  j["aiding"] = {{"zupt", {{"enabled", c.zupt}, {"sigma_mps", c.zupt_sigma_mps}, {"window_s", c.zupt_window_s},
+                           {"f_std_mps2", c.zupt_f_std_mps2},
+                           {"omega_std_deg_per_s", c.zupt_omega_std_radps * kRadToDeg}}},
+                 {"nhc", {{"enabled", c.nhc}, {"sigma_mps", c.nhc_sigma_mps}, {"rate_hz", c.nhc_rate_hz},
+                          {"min_speed_mps", c.nhc_min_speed_mps}}}};
   if (c.lever_arm_override) j["gnss_lever_arm_b_m"] = V3(c.lever_arm_b_m);
   nlohmann::json o = nlohmann::json::array();
   for (const auto& w : c.outages) o.push_back({{"start_s", w.start_s}, {"length_s", w.length_s}});
@@ -279,7 +308,8 @@ Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const 
                  {"updates_rejected", st.updates_rejected}, {"position_rejected", st.position_rejected},
                  {"velocity_rejected", st.velocity_rejected}, {"gate_recoveries", st.gate_recoveries},
                  {"divergence_resets", st.divergence_resets},
-                 {"singular_innovations", st.singular_innovations}};
+                 {"singular_innovations", st.singular_innovations},
+                 {"zupt_updates", r.zupt_updates}, {"nhc_updates", r.nhc_updates}};
   s["metrics"] = {{"innovation_objective", r.innovation_objective},
                   {"rms_position_innovation_m", r.rms_position_innovation_m},
                   {"rms_velocity_innovation_mps", r.rms_velocity_innovation_mps},

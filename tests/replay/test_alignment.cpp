@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "replay_test_util.hpp"
@@ -14,7 +15,7 @@ namespace {
 
 // A MEMS unit in a car: gyro turn-on bias 360 deg/h, accel 3 mg; IMU 100 Hz,
 // GNSS 5 Hz; antenna 0.8 m ahead of and 1.2 m above the IMU. 5 s at rest,
-// then ~280 s of driving (15-25 m/s, four turns, a stop at the end).
+// then ~280 s of driving (15-25 m/s, four turns), a stop and 15 s at rest.
 nlohmann::json MemsCarJson(uint64_t seed, double static_s = 5.0) {
   nlohmann::json segs = nlohmann::json::array({
       {{"type", "static"}, {"duration_s", static_s}},
@@ -32,6 +33,7 @@ nlohmann::json MemsCarJson(uint64_t seed, double static_s = 5.0) {
       {{"type", "turn"}, {"duration_s", 11}, {"angle_deg", -90}},
       {{"type", "cruise"}, {"duration_s", 40}},
       {{"type", "stop"}, {"duration_s", 10}},
+      {{"type", "static"}, {"duration_s", 15}},
   });
   return {
       {"name", "mems-car"},
@@ -243,6 +245,38 @@ TEST(AlignAuto, StaticFogAlignsWithHeadingAtItsTheoreticalLimit) {
   EXPECT_NEAR(a.heading_error_arcmin, expected_arcmin, 0.1 * std::abs(expected_arcmin) + 1.0)
       << "heading sigma " << a.heading_sigma_deg << " deg, limit " << limit_deg;
   EXPECT_LT(std::abs(a.heading_error_arcmin / 60.0), 3.0 * a.heading_sigma_deg);
+}
+
+// Land-vehicle aiding (off by default): the non-holonomic constraint bounds
+// the drift of a MEMS car through a 30-s GNSS outage at 20 m/s, and ZUPT holds
+// it still through the final stop.
+TEST(LandVehicleAiding, NhcAndZuptBoundTheOutageErrorOfAMemsCar) {
+  const auto& s = MemsCar();
+  const ReferenceTrajectory ref = test::Reference(s.truth);
+  ReplayConfig c = MemsConfig();
+  c.alignment_method = AlignmentMethod::kInMotion;
+  c.coarse_start_s = 30.0;
+  c.record_series = false;
+  c.outages = {{170.0, 30.0}, {276.0, 26.0}};  // cruise at 20 m/s; braking into the final stop, 15 s at rest
+  auto plain = Replay(s.drive, c, &ref);
+  c.nhc = true;
+  auto nhc = Replay(s.drive, c, &ref);
+  c.zupt = true;
+  auto both = Replay(s.drive, c, &ref);
+  ASSERT_TRUE(plain.ok() && nhc.ok() && both.ok());
+  EXPECT_EQ(plain->nhc_updates, 0);
+  EXPECT_GT(nhc->nhc_updates, 2000);
+  EXPECT_EQ(nhc->zupt_updates, 0);
+  EXPECT_GE(both->zupt_updates, 5);  // ~10 s at rest, 1-s windows
+  const double e_plain = plain->outages[0].truth_end_circular_error_m;
+  const double e_nhc = nhc->outages[0].truth_end_circular_error_m;
+  EXPECT_LT(e_nhc, 0.5 * e_plain) << "30-s outage end error: " << e_plain << " m plain, " << e_nhc << " m with NHC";
+  // The stop: with ZUPT the error at the end of the outage is that of when the car stopped.
+  EXPECT_LT(both->outages[1].truth_end_circular_error_m, nhc->outages[1].truth_end_circular_error_m)
+      << "stop outage: " << nhc->outages[1].truth_end_circular_error_m << " m NHC only, "
+      << both->outages[1].truth_end_circular_error_m << " m with ZUPT";
+  std::printf("30-s outage end error %.2f m plain, %.2f m NHC; stop outage %.2f m NHC, %.2f m NHC + ZUPT\n", e_plain,
+              e_nhc, nhc->outages[1].truth_end_circular_error_m, both->outages[1].truth_end_circular_error_m);
 }
 
 }  // namespace

@@ -69,6 +69,17 @@ struct ReplayConfig {
   double auto_static_speed_mps = 0.5;
   double auto_static_f_std_mps2 = 0.5;
   double auto_static_omega_std_radps = 2.0 * kDegToRad;
+  /// Land-vehicle aiding for low-grade IMUs, off by default (JSON aiding.zupt,
+  /// aiding.nhc). ZUPT: at every window_s block whose per-axis standard
+  /// deviations of f_b and omega_ib_b stay below the thresholds, v_n = 0 with
+  /// sigma. NHC (cars): at rate_hz above min_speed_mps, the body lateral and
+  /// vertical velocity are 0 with sigma (applied at the IMU: the sigma must
+  /// cover omega x lever of the IMU from the rear axle).
+  bool zupt = false;
+  double zupt_sigma_mps = 0.02, zupt_window_s = 1.0, zupt_f_std_mps2 = 0.05;
+  double zupt_omega_std_radps = 0.5 * kDegToRad;
+  bool nhc = false;
+  double nhc_sigma_mps = 0.1, nhc_rate_hz = 10.0, nhc_min_speed_mps = 1.0;
   std::vector<OutageWindow> outages;
   /// Programmed outages: one of length_s every period_s, the first starting
   /// period_s after the start of navigation (0: none).
@@ -169,6 +180,7 @@ struct ReplayResult {
   filter::FilterStats filter_stats;
   AlignmentResult alignment;
   sensor::ImuRateResolution imu_rate;  ///< measured / nominal IMU rate, decimation
+  int64_t zupt_updates = 0, nhc_updates = 0;  ///< applied land-vehicle updates (also in filter_stats)
   /// Innovation likelihood: sum of nu' S^-1 nu + ln det S over applied GNSS updates.
   double innovation_objective = 0.0;
   double rms_position_innovation_m = 0.0, rms_velocity_innovation_mps = 0.0;
