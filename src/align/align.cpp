@@ -61,20 +61,27 @@ Expected<InMotionAlignment> AlignInMotion(const earth::Ellipsoid& ell, const InM
   const Vec3 omega_ie_n = earth::EarthRate_n(ell, lat_rad);
   const Vec3 omega_en_n = earth::TransportRate_n(ell, lat_rad, h_m, v_mean);
   const Vec3 g_n = earth::Gravity_n(ell, lat_rad, h_m);
-  const Vec3 f_n = (cur.v_enu_mps - prev.v_enu_mps) / T + (2.0 * omega_ie_n + omega_en_n).cross(v_mean) - g_n;
   const Vec3 f_b0 = w.dv_b0_mps / w.dt_s;
-  if (f_n.norm() < 1.0 || f_b0.norm() < 1.0)
-    return Error{ErrorCode::kBadInput, "", 0, "in_motion", "specific force below 1 m/s^2 (free fall?)"};
   const Vec3 x_b0 = w.C_b0_b.col(0);  // body x at t_k in b0
-  Vec3 v_imu = cur.v_enu_mps;
+  // Antenna -> IMU velocity at both ends; needs the attitude: twice.
+  Vec3 v_prev = prev.v_enu_mps, v_cur = cur.v_enu_mps, f_n = Vec3::Zero();
   Mat3 R_n_b = Mat3::Identity();
-  // Twice: the antenna velocity v_ant = v_imu + R_n_b (omega_nb_b x l_b) needs the attitude.
   for (int it = 0; it < 2; ++it) {
-    const Mat3 R_n_b0 = Triad(f_n, v_imu) * Triad(f_b0, x_b0).transpose();
+    f_n = (v_cur - v_prev) / T + (2.0 * omega_ie_n + omega_en_n).cross(0.5 * (v_prev + v_cur)) - g_n;
+    if (f_n.norm() < 1.0 || f_b0.norm() < 1.0)
+      return Error{ErrorCode::kBadInput, "", 0, "in_motion", "specific force below 1 m/s^2 (free fall?)"};
+    // TRIAD needs the two vectors of each pair apart (not a vertical climb or a
+    // nose-up attitude along the specific force).
+    if (f_n.normalized().cross(v_cur.normalized()).norm() < 0.05 || f_b0.normalized().cross(x_b0).norm() < 0.05)
+      return Error{ErrorCode::kBadInput, "", 0, "in_motion", "velocity (or body x) along the specific force"};
+    const Mat3 R_n_b0 = Triad(f_n, v_cur) * Triad(f_b0, x_b0).transpose();
     R_n_b = R_n_b0 * w.C_b0_b;
-    const Vec3 omega_nb_b = w.last_omega_ib_b_radps - R_n_b.transpose() * (omega_ie_n + omega_en_n);
-    v_imu = cur.v_enu_mps - R_n_b * omega_nb_b.cross(lever_arm_b_m);
+    const Vec3 w0_nb_b = w.first_omega_ib_b_radps - R_n_b0.transpose() * (omega_ie_n + omega_en_n);
+    const Vec3 w1_nb_b = w.last_omega_ib_b_radps - R_n_b.transpose() * (omega_ie_n + omega_en_n);
+    v_prev = prev.v_enu_mps - R_n_b0 * w0_nb_b.cross(lever_arm_b_m);
+    v_cur = cur.v_enu_mps - R_n_b * w1_nb_b.cross(lever_arm_b_m);
   }
+  const Vec3 v_imu = v_cur;
   InMotionAlignment a;
   a.q_n_b = Quat(R_n_b).normalized();
   a.v_enu_mps = v_imu;

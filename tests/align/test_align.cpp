@@ -3,6 +3,7 @@
 //   f_b = -R_b_n g_n,  omega_ib_b = R_b_n omega_ie_n  (+ biases, white noise).
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "sinsid/align/align.hpp"
@@ -66,6 +67,60 @@ TEST(CoarseAlign, RejectsMovingOrDegenerateInput) {
 
 // Coarse (0-100 s) then fine (100-600 s) on noisy static data with drifts and
 // biases: converges to the truth within 3 sigma, tilt to arcsec level.
+// In-motion TRIAD on exact synthetic data: a level car, heading h, pitch 0,
+// accelerating along body x at 1.5 m/s^2 while turning at 5 deg/s about body z.
+// One 1-s GNSS interval; the increments come from the exact kinematics (first
+// order in 10-ms steps). Tilt and heading recovered to the discretization
+// error; the lever arm's rotation velocity is removed.
+TEST(AlignInMotion, RecoversAttitudeOfAnAcceleratingTurningCar) {
+  for (double h0 : {0.3, 2.0, 4.5}) {
+    const double v0 = 12.0, a = 1.5, r = 5.0 * kDegToRad, T = 1.0, dt = 0.01;
+    const Vec3 lever_b(1.0, 0.3, -1.2);
+    const Vec3 g_n = earth::Gravity_n(kEll, kLat, 100.0);
+    auto R_at = [&](double t) { return R_n_b_FromEuler({.heading_rad = h0 + r * t, .pitch_rad = 0, .roll_rad = 0}); };
+    auto v_at = [&](double t) { return Vec3(R_at(t) * Vec3((v0 + a * t), 0, 0)); };  // along body x (FRD -> ENU)
+    InMotionWindow w;
+    for (int k = 1; k <= static_cast<int>(T / dt); ++k) {
+      const double tm = (k - 0.5) * dt;
+      // f_b = R_b_n (dv/dt - g) (Earth rate and transport ignored here and in the check).
+      const Vec3 dvdt = (v_at(k * dt) - v_at((k - 1) * dt)) / dt;
+      ins::ImuIncrement inc;
+      inc.dt_s = dt;
+      inc.dv_b_mps = R_at(tm).transpose() * (dvdt - g_n) * dt;
+      inc.dtheta_b_rad = Vec3(0, 0, r * dt);  // FRD z down: heading rate about +z
+      w.Add(inc);
+    }
+    const Vec3 omega_b(0, 0, r);
+    const InMotionFix prev{v_at(0) + R_at(0) * omega_b.cross(lever_b), 0.0, 0.05};
+    const InMotionFix cur{v_at(T) + R_at(T) * omega_b.cross(lever_b), T, 0.05};
+    auto al = AlignInMotion(kEll, w, prev, cur, kLat, 100.0, lever_b, 100e-6 * 9.8, 50e-6 * 9.8, 2.0 * kDegToRad, 5.0);
+    ASSERT_TRUE(al.ok()) << al.error().ToString();
+    // Earth rate, transport rate and Coriolis (~1e-3 m/s^2) are left out of the
+    // synthetic data: they limit the check to ~1e-4 rad (measured 9e-5; without the
+    // antenna-to-IMU velocity at both ends it was 8.5e-4: omega x (omega x l) in the turn).
+    EXPECT_LT(AttError(R_at(T), al->q_n_b).norm(), 2e-4) << "heading " << h0 << " error " << AttError(R_at(T), al->q_n_b).transpose();
+    EXPECT_LT((al->v_enu_mps - v_at(T)).norm(), 1e-3);
+    // Honest sigma: tilt from a 100-ug bias prior and 0.05 m/s over 1 s, heading ~ the 2-deg sideslip.
+    EXPECT_NEAR(al->att_sigma_rad.x(), std::sqrt(std::pow(100e-6 * 9.8, 2) + 2 * 0.05 * 0.05 + std::pow(50e-6 * 9.8, 2)) /
+                                            (cur.v_enu_mps - prev.v_enu_mps - g_n).norm(), 2e-4);
+    EXPECT_GT(al->att_sigma_rad.z(), 2.0 * kDegToRad);
+  }
+}
+
+TEST(AlignInMotion, RefusesWhatItCannotUse) {
+  InMotionWindow w;
+  ins::ImuIncrement inc;
+  inc.dt_s = 0.01;
+  inc.dv_b_mps = Vec3(0, 0, -9.8 * 0.01);
+  for (int k = 0; k < 100; ++k) w.Add(inc);
+  const InMotionFix slow0{Vec3(2, 0, 0), 0.0, 0.05}, slow1{Vec3(2, 0, 0), 1.0, 0.05};
+  EXPECT_FALSE(AlignInMotion(kEll, w, slow0, slow1, kLat, 0, Vec3::Zero(), 1e-3, 1e-4, 0.03, 5.0).ok());  // below 5 m/s
+  const InMotionFix f0{Vec3(10, 0, 0), 0.0, 0.05}, f1{Vec3(10, 0, 0), 5.0, 0.05};
+  EXPECT_FALSE(AlignInMotion(kEll, w, f0, f1, kLat, 0, Vec3::Zero(), 1e-3, 1e-4, 0.03, 5.0).ok());  // 5 s: not covered
+  const InMotionFix up0{Vec3(0, 0, 10), 0.0, 0.05}, up1{Vec3(0, 0, 10), 1.0, 0.05};
+  EXPECT_FALSE(AlignInMotion(kEll, w, up0, up1, kLat, 0, Vec3::Zero(), 1e-3, 1e-4, 0.03, 0.5).ok());  // vertical
+}
+
 TEST(FineAlign, ConvergesOnSyntheticStaticData) {
   const Static s = MakeStatic(2.3, 0.02, -0.015);
   const double dt = 0.01;

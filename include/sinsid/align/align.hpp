@@ -60,15 +60,19 @@ struct StaticAccumulator {
 ///   secondary v_n (the velocity at t_k)                                    <->  C_b0_b(t_k) x_b
 /// (the vehicle moves along its body x: no sideslip, no crab, no reversing),
 /// TRIAD with the specific force exact: tilt from f, heading from the course.
+/// Both GNSS velocities are moved from the antenna to the IMU first,
+/// v = v_ant - R_n_b (omega_nb_b x l_b), at the attitudes of their own ends (the
+/// antenna's extra acceleration omega x (omega x l) in a turn is not a tilt).
 struct InMotionWindow {
   Mat3 C_b0_b = Mat3::Identity();    ///< body at t to body at the window start
   Vec3 dv_b0_mps = Vec3::Zero();     ///< specific-force velocity increment in b0
-  Vec3 last_omega_ib_b_radps = Vec3::Zero();
+  Vec3 first_omega_ib_b_radps = Vec3::Zero(), last_omega_ib_b_radps = Vec3::Zero();
   double dt_s = 0.0;
   void Add(const ins::ImuIncrement& inc) {
     dv_b0_mps += C_b0_b * inc.dv_b_mps;  // first order in the increment's rotation
     C_b0_b = C_b0_b * QuatFromRotationVector(inc.dtheta_b_rad).toRotationMatrix();
     if (inc.dt_s > 0) last_omega_ib_b_radps = inc.dtheta_b_rad / inc.dt_s;
+    if (dt_s == 0.0) first_omega_ib_b_radps = last_omega_ib_b_radps;
     dt_s += inc.dt_s;
   }
   void Clear() { *this = InMotionWindow(); }
