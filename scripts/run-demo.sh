@@ -45,8 +45,10 @@ for t in ("correct", "mistuned", "identified"):
           f"aided horizontal rms {m['truth_horizontal_rms_m']:.2f} m, "
           f"rejected {s['filter']['updates_rejected']}, gate recoveries {s['filter']['gate_recoveries']}")
 a = json.load(open(f"{out}/replay-correct/summary.json"))["alignment"]
-print(f"  alignment errors vs truth: heading {a['truth_heading_error_arcmin']:.2f} arcmin, "
-      f"pitch {a['truth_pitch_error_arcsec']:.1f} arcsec, roll {a['truth_roll_error_arcsec']:.1f} arcsec")
+print(f"  alignment ({a['method']}) errors vs truth, with the alignment's own 1-sigma: "
+      f"heading {a['truth_heading_error_arcmin']:.2f} +- {a['heading_sigma_deg'] * 60:.1f} arcmin, "
+      f"pitch {a['truth_pitch_error_arcsec']:.1f} +- {a['pitch_sigma_deg'] * 3600:.1f} arcsec, "
+      f"roll {a['truth_roll_error_arcsec']:.1f} +- {a['roll_sigma_deg'] * 3600:.1f} arcsec")
 print("  identified (from the mis-tuned start; held = not observable on this drive, factory value kept):")
 for p in q["parameters"]:
     sig = "inf" if p["sigma"] is None else f"{p['sigma']:.3g}"
