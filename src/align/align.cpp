@@ -95,6 +95,7 @@ Expected<InMotionAlignment> AlignInMotion(const earth::Ellipsoid& ell, const InM
   const double head = std::sqrt(sideslip_sigma_rad * sideslip_sigma_rad +
                                 cur.sigma_v_mps * cur.sigma_v_mps / (speed_h * speed_h) + tilt * tilt);
   a.att_sigma_rad = Vec3(tilt, tilt, head);
+  a.f_n_mps2 = f_n;
   return a;
 }
 

@@ -10,6 +10,7 @@
 #include "sinsid/earth/earth.hpp"
 #include "sinsid/filter/eskf.hpp"
 #include "sinsid/filter/rts.hpp"
+#include "replay/heading_search.hpp"
 
 namespace sinsid::replay {
 namespace {
@@ -207,7 +208,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
   // GNSS epoch k on the IMU time base (ReplayConfig::gnss_time_offset_s).
   auto gnss_t_ns = [&](size_t k) { return d.gnss[k].t_ns + gnss_offset_ns; };
 
-  enum class Phase { kCoarse, kFine, kMotion, kNav } phase =
+  enum class Phase { kCoarse, kFine, kMotion, kSearch, kNav } phase =
       c.alignment_method == AlignmentMethod::kInMotion || (auto_timing && !auto_timing->has_static) ? Phase::kMotion
                                                                                                     : Phase::kCoarse;
   out->alignment.method = phase == Phase::kMotion ? "in_motion" : "static";
@@ -438,113 +439,10 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     else sum_vel2 += u.innovation.squaredNorm(), ++n_vel;
   };
 
-  sensor::NavIncrement ni;
-  for (size_t i = 0; i <= recs.size(); ++i) {
-    bool have = false;
-    if (i < recs.size()) {
-      have = pp->Push(recs[i], has_t ? &d.imu.temperature[i] : nullptr, has_st ? d.imu.status[i] : uint16_t{0}, &ni);
-    } else {
-      have = pp->Flush(&ni);
-    }
-    if (!have) continue;
-    ins::ImuIncrement inc = ni.increment;
-    if (inc.dt_s <= 0) continue;
+  // One navigation step (mechanization, covariance, aiding, GNSS updates,
+  // outputs) on a corrected-to-be IMU increment.
+  auto nav_step = [&](ins::ImuIncrement inc) {
     const TimeNs t = inc.t_ns;
-    if (t <= tm.coarse_ns) continue;  // before the timing diagram starts
-    if (phase == Phase::kCoarse) {
-      if (t <= tm.fine_ns) {
-        coarse.Add(inc);
-        continue;
-      }
-      if (c.alignment_method == AlignmentMethod::kAuto && !choose_static(auto_timing ? &*auto_timing : nullptr)) {
-        out->alignment.method = "in_motion";
-        phase = Phase::kMotion;
-      } else {
-        if (Status s = end_coarse(); !s) return s;
-        phase = Phase::kFine;
-      }
-    }
-    if (phase == Phase::kMotion) {
-      // Each GNSS interval [t_k-1, t_k] with both velocities is a candidate;
-      // the first one fast enough aligns, and navigation starts at the end
-      // of the last increment inside it (within half an increment of t_k).
-      bool started = false;
-      while (!started && gi < d.gnss.size() && gnss_t_ns(gi) <= t - SToNs(0.5 * inc.dt_s)) {
-        const io::GnssEpoch& g = d.gnss[gi];
-        std::optional<align::InMotionFix> fx;
-        if (g.has_velocity) {
-          const double sv = g.sigma_vel_enu_mps.head<2>().maxCoeff();
-          fx = align::InMotionFix{g.v_enu_mps, NsToS(gnss_t_ns(gi)), sv > 0 ? sv : 0.1};
-        }
-        // A window shorter than alignment.window_s keeps its start fix and grows
-        // (the acceleration from the velocity difference is then less noisy).
-        if (fx && motion_prev && fx->t_s - motion_prev->t_s < c.in_motion_window_s - 1e-6) {
-          ++gi;
-          continue;
-        }
-        if (fx && motion_prev) {
-          const Vec3 lever = c.lever_arm_override ? c.lever_arm_b_m : d.meta.lever_arm_b_m;
-          auto a = align::AlignInMotion(ell, motion_win, *motion_prev, *fx, g.lat_rad, g.h_m, lever,
-                                        fcfg.accel_bias.sigma.maxCoeff(), fcfg.accel_vrw_mps_per_sqrt_s.maxCoeff(),
-                                        c.in_motion_sideslip_sigma_rad, c.in_motion_min_speed_mps);
-          if (a) {
-            NavInit init;
-            init.in_motion = true;
-            init.a = *a;
-            // IMU position = antenna - R_n_b l_b, moved from t_k to the start epoch.
-            const Vec3 l_n = a->q_n_b * lever;
-            const double dt_s = NsToS(t - SToNs(inc.dt_s) - gnss_t_ns(gi));
-            const earth::Radii r = earth::RadiiOfCurvature(ell, g.lat_rad);
-            const Vec3 d_enu = -l_n + a->v_enu_mps * dt_s;
-            init.p = {g.lat_rad + d_enu.y() / (r.R_meridian_m + g.h_m),
-                      g.lon_rad + d_enu.x() / ((r.R_prime_vertical_m + g.h_m) * std::cos(g.lat_rad)), g.h_m + d_enu.z()};
-            const double sp = g.sigma_pos_enu_m.maxCoeff() > 0 ? g.sigma_pos_enu_m.maxCoeff() : 5.0;
-            init.sigma_pos_enu_m = Vec3::Constant(sp);
-            init.sigma_vel_enu_mps = Vec3::Constant(std::max(fx->sigma_v_mps, 0.05));
-            ++gi;  // this fix initialized the state: not used again as an update
-            if (Status s = start_navigation(t - SToNs(inc.dt_s), init); !s) return s;
-            started = true;
-            break;
-          }
-        }
-        motion_prev = fx;
-        motion_win.Clear();
-        ++gi;
-      }
-      if (!started) {
-        motion_win.Add(inc);
-        continue;
-      }
-      phase = Phase::kNav;
-    }
-    if (phase == Phase::kFine) {
-      if (t <= tm.nav_ns) {
-        const int64_t steps_before = fine.steps();
-        fine.Add(inc);  // Eqs. (4), (6) at 1 Hz
-        if (c.record_series && fine.steps() != steps_before) {
-          // Figs. 10-13 start in fine alignment: its drift and bias estimates
-          // (body axes in FineAlign) in sensor axes with their sigma.
-          const Mat3 R_s_b = fcfg.R_b_s.transpose();
-          const auto& Pf = fine.P();
-          const Mat3 Pg = R_s_b * Mat3(Pf.template block<3, 3>(3, 3)) * R_s_b.transpose();
-          const Mat3 Pa = R_s_b * Mat3(Pf.template block<3, 3>(6, 6)) * R_s_b.transpose();
-          SensorEstimateRow row;
-          row.t_s = NsToS(t);
-          row.navigation = 0;
-          row.gyro_drift_deg_per_h = R_s_b * fine.gyro_bias_radps() / kDegPerHToRadPerS;
-          row.accel_bias_ug = R_s_b * fine.accel_bias_mps2() / kUgToMps2;
-          for (int k = 0; k < 3; ++k) {
-            row.gyro_drift_sigma_deg_per_h[k] = std::sqrt(std::max(0.0, Pg(k, k))) / kDegPerHToRadPerS;
-            row.accel_bias_sigma_ug[k] = std::sqrt(std::max(0.0, Pa(k, k))) / kUgToMps2;
-          }
-          out->sensor_estimates.push_back(row);
-        }
-        while (gi < d.gnss.size() && gnss_t_ns(gi) <= t) ++gi;  // GNSS not used while aligning
-        continue;
-      }
-      if (Status s = start_navigation(t - SToNs(inc.dt_s), NavInit{}); !s) return s;
-      phase = Phase::kNav;
-    }
     kf.corrector().Apply(&inc);
     mech.Update(inc);
     kf.Predict(inc, mech.state());
@@ -644,6 +542,224 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
         ++truth_n;
       }
     }
+  };
+
+  // In-motion heading search (ReplayConfig::heading_search,
+  // replay/heading_search.hpp): the bank runs from the alignment epoch for
+  // heading_search_s on the same increments and fixes (withheld ones
+  // excluded), which are kept; then navigation starts at the alignment epoch
+  // from the most probable hypothesis and replays them.
+  std::optional<internal::HeadingBank<N>> search;
+  struct SearchStart {
+    TimeNs t_ns = 0;
+    size_t gi = 0;
+    NavInit init;
+    std::vector<Quat> q_n_b;
+    std::vector<io::GeodeticPosition> p;
+  } search_start;
+  std::vector<ins::ImuIncrement> search_buf;
+  auto start_search = [&](TimeNs t_ns, const NavInit& init, const auto& imu_position) -> Status {
+    const int n = c.heading_hypotheses;
+    const Vec3 axis = init.a.f_n_mps2.normalized();
+    search.emplace(ell, c.wander_azimuth ? ins::NavFrame::WanderAzimuth() : ins::NavFrame::Enu());
+    search_start = SearchStart{t_ns, gi, init, {}, {}};
+    program_outages(t_ns);
+    filter::EskfConfig cfg0 = fcfg;
+    cfg0.initial_att_sigma_rad = init.a.att_sigma_rad;
+    cfg0.initial_att_sigma_rad.z() = kPi / n;
+    cfg0.initial_vel_sigma_enu_mps = init.sigma_vel_enu_mps;
+    cfg0.initial_pos_sigma_enu_m = init.sigma_pos_enu_m;
+    auto& hs = out->alignment.heading_search;
+    hs = {};
+    hs.ran = true;
+    const double h0 = EulerFrom_R_n_b(init.a.q_n_b.toRotationMatrix()).heading_rad;
+    for (int i = 0; i < n; ++i) {
+      const double alpha = std::remainder(2.0 * kPi * i / n, 2.0 * kPi);
+      const Quat q = (Quat(Eigen::AngleAxisd(alpha, axis)) * init.a.q_n_b).normalized();
+      const io::GeodeticPosition p = imu_position(q);
+      search_start.q_n_b.push_back(q);
+      search_start.p.push_back(p);
+      hs.offset_deg.push_back(std::remainder(EulerFrom_R_n_b(q.toRotationMatrix()).heading_rad - h0, 2.0 * kPi) *
+                              kRadToDeg);
+      ins::NavState s0;
+      s0.t_ns = t_ns;
+      s0.q_n_b = q;
+      s0.v_n_mps = init.a.v_enu_mps;
+      s0.lat_rad = p.lat_rad, s0.lon_rad = p.lon_rad, s0.h_m = p.h_m;
+      const double prior = i == 0 ? c.heading_course_prior : (1.0 - c.heading_course_prior) / (n - 1);
+      if (Status s = search->Add(s0, cfg0, filter::SensorErrors{}, prior); !s) return s;
+    }
+    search_buf.clear();
+    search_buf.reserve(static_cast<size_t>(c.heading_search_s * std::max(1.0, pp->rates().nav_rate_hz)) + 16);
+    return {};
+  };
+  auto finish_search = [&]() -> Status {
+    auto& hs = out->alignment.heading_search;
+    hs.posterior = search->Posterior();
+    hs.fixes = search->fixes();
+    hs.window_s = search_buf.empty() ? 0.0 : NsToS(search_buf.back().t_ns - search_start.t_ns);
+    hs.chosen = static_cast<int>(std::max_element(hs.posterior.begin(), hs.posterior.end()) - hs.posterior.begin());
+    hs.chosen_offset_deg = hs.offset_deg[hs.chosen];
+    NavInit init = search_start.init;
+    if (hs.chosen != 0) {  // off the course: heading sigma of one hypothesis
+      init.a.q_n_b = search_start.q_n_b[hs.chosen];
+      init.p = search_start.p[hs.chosen];
+      init.a.att_sigma_rad.z() = kPi / c.heading_hypotheses;
+    }
+    char buf[300];
+    std::snprintf(buf, sizeof buf,
+                  "; heading search: %d hypotheses over %.1f s (%d fixes), chosen %+.1f deg from the course "
+                  "(posterior %.4f; course %.4f)",
+                  c.heading_hypotheses, hs.window_s, hs.fixes, hs.chosen_offset_deg, hs.posterior[hs.chosen],
+                  hs.posterior[0]);
+    out->alignment.method_reason += buf;
+    search.reset();
+    gi = search_start.gi;
+    if (Status s = start_navigation(search_start.t_ns, init); !s) return s;
+    phase = Phase::kNav;
+    for (const ins::ImuIncrement& b : search_buf) nav_step(b);
+    search_buf.clear();
+    return {};
+  };
+  auto search_step = [&](const ins::ImuIncrement& inc) -> Status {
+    const TimeNs t = inc.t_ns;
+    search_buf.push_back(inc);
+    search->Step(inc);
+    while (gi < d.gnss.size() && gnss_t_ns(gi) <= t) {
+      io::GnssEpoch stamped = d.gnss[gi];
+      stamped.t_ns = gnss_t_ns(gi);
+      ++gi;
+      const io::GnssEpoch fix = ShiftFix(ell, stamped, t);
+      size_t w = 0;
+      if (InWindow(windows, fix.t_ns, &w)) continue;  // withheld: never seen by the filter
+      search->Update(fix);
+    }
+    if (t - search_start.t_ns >= SToNs(c.heading_search_s)) return finish_search();
+    return {};
+  };
+
+  sensor::NavIncrement ni;
+  for (size_t i = 0; i <= recs.size(); ++i) {
+    bool have = false;
+    if (i < recs.size()) {
+      have = pp->Push(recs[i], has_t ? &d.imu.temperature[i] : nullptr, has_st ? d.imu.status[i] : uint16_t{0}, &ni);
+    } else {
+      have = pp->Flush(&ni);
+    }
+    if (!have) continue;
+    ins::ImuIncrement inc = ni.increment;
+    if (inc.dt_s <= 0) continue;
+    const TimeNs t = inc.t_ns;
+    if (t <= tm.coarse_ns) continue;  // before the timing diagram starts
+    if (phase == Phase::kCoarse) {
+      if (t <= tm.fine_ns) {
+        coarse.Add(inc);
+        continue;
+      }
+      if (c.alignment_method == AlignmentMethod::kAuto && !choose_static(auto_timing ? &*auto_timing : nullptr)) {
+        out->alignment.method = "in_motion";
+        phase = Phase::kMotion;
+      } else {
+        if (Status s = end_coarse(); !s) return s;
+        phase = Phase::kFine;
+      }
+    }
+    if (phase == Phase::kMotion) {
+      // Each GNSS interval [t_k-1, t_k] with both velocities is a candidate;
+      // the first one fast enough aligns, and navigation starts at the end
+      // of the last increment inside it (within half an increment of t_k).
+      bool started = false;
+      while (!started && gi < d.gnss.size() && gnss_t_ns(gi) <= t - SToNs(0.5 * inc.dt_s)) {
+        const io::GnssEpoch& g = d.gnss[gi];
+        std::optional<align::InMotionFix> fx;
+        if (g.has_velocity) {
+          const double sv = g.sigma_vel_enu_mps.head<2>().maxCoeff();
+          fx = align::InMotionFix{g.v_enu_mps, NsToS(gnss_t_ns(gi)), sv > 0 ? sv : 0.1};
+        }
+        // A window shorter than alignment.window_s keeps its start fix and grows
+        // (the acceleration from the velocity difference is then less noisy).
+        if (fx && motion_prev && fx->t_s - motion_prev->t_s < c.in_motion_window_s - 1e-6) {
+          ++gi;
+          continue;
+        }
+        if (fx && motion_prev) {
+          const Vec3 lever = c.lever_arm_override ? c.lever_arm_b_m : d.meta.lever_arm_b_m;
+          auto a = align::AlignInMotion(ell, motion_win, *motion_prev, *fx, g.lat_rad, g.h_m, lever,
+                                        fcfg.accel_bias.sigma.maxCoeff(), fcfg.accel_vrw_mps_per_sqrt_s.maxCoeff(),
+                                        c.in_motion_sideslip_sigma_rad, c.in_motion_min_speed_mps);
+          if (a) {
+            NavInit init;
+            init.in_motion = true;
+            init.a = *a;
+            // IMU position = antenna - R_n_b l_b, moved from t_k to the start epoch.
+            const double dt_s = NsToS(t - SToNs(inc.dt_s) - gnss_t_ns(gi));
+            const earth::Radii r = earth::RadiiOfCurvature(ell, g.lat_rad);
+            auto imu_position = [&](const Quat& q_n_b) {
+              const Vec3 d_enu = -(q_n_b * lever) + a->v_enu_mps * dt_s;
+              return io::GeodeticPosition{g.lat_rad + d_enu.y() / (r.R_meridian_m + g.h_m),
+                                          g.lon_rad + d_enu.x() / ((r.R_prime_vertical_m + g.h_m) * std::cos(g.lat_rad)),
+                                          g.h_m + d_enu.z()};
+            };
+            init.p = imu_position(a->q_n_b);
+            const double sp = g.sigma_pos_enu_m.maxCoeff() > 0 ? g.sigma_pos_enu_m.maxCoeff() : 5.0;
+            init.sigma_pos_enu_m = Vec3::Constant(sp);
+            init.sigma_vel_enu_mps = Vec3::Constant(std::max(fx->sigma_v_mps, 0.05));
+            ++gi;  // this fix initialized the state: not used again as an update
+            if (c.heading_search && c.heading_hypotheses > 1) {
+              if (Status s = start_search(t - SToNs(inc.dt_s), init, imu_position); !s) return s;
+            } else if (Status s = start_navigation(t - SToNs(inc.dt_s), init); !s) {
+              return s;
+            }
+            started = true;
+            break;
+          }
+        }
+        motion_prev = fx;
+        motion_win.Clear();
+        ++gi;
+      }
+      if (!started) {
+        motion_win.Add(inc);
+        continue;
+      }
+      phase = search ? Phase::kSearch : Phase::kNav;
+    }
+    if (phase == Phase::kSearch) {
+      if (Status s = search_step(inc); !s) return s;
+      continue;
+    }
+    if (phase == Phase::kFine) {
+      if (t <= tm.nav_ns) {
+        const int64_t steps_before = fine.steps();
+        fine.Add(inc);  // Eqs. (4), (6) at 1 Hz
+        if (c.record_series && fine.steps() != steps_before) {
+          // Figs. 10-13 start in fine alignment: its drift and bias estimates
+          // (body axes in FineAlign) in sensor axes with their sigma.
+          const Mat3 R_s_b = fcfg.R_b_s.transpose();
+          const auto& Pf = fine.P();
+          const Mat3 Pg = R_s_b * Mat3(Pf.template block<3, 3>(3, 3)) * R_s_b.transpose();
+          const Mat3 Pa = R_s_b * Mat3(Pf.template block<3, 3>(6, 6)) * R_s_b.transpose();
+          SensorEstimateRow row;
+          row.t_s = NsToS(t);
+          row.navigation = 0;
+          row.gyro_drift_deg_per_h = R_s_b * fine.gyro_bias_radps() / kDegPerHToRadPerS;
+          row.accel_bias_ug = R_s_b * fine.accel_bias_mps2() / kUgToMps2;
+          for (int k = 0; k < 3; ++k) {
+            row.gyro_drift_sigma_deg_per_h[k] = std::sqrt(std::max(0.0, Pg(k, k))) / kDegPerHToRadPerS;
+            row.accel_bias_sigma_ug[k] = std::sqrt(std::max(0.0, Pa(k, k))) / kUgToMps2;
+          }
+          out->sensor_estimates.push_back(row);
+        }
+        while (gi < d.gnss.size() && gnss_t_ns(gi) <= t) ++gi;  // GNSS not used while aligning
+        continue;
+      }
+      if (Status s = start_navigation(t - SToNs(inc.dt_s), NavInit{}); !s) return s;
+      phase = Phase::kNav;
+    }
+    nav_step(inc);
+  }
+  if (phase == Phase::kSearch) {  // the drive ended inside the search window
+    if (Status s = finish_search(); !s) return s;
   }
   if (phase == Phase::kMotion) {
     int with_v = 0;
@@ -740,6 +856,10 @@ bool ReplayConfig::IsValid(std::string* why) const {
     return fail("alignment.min_speed_mps: must be in [0.5, 300]");
   if (!(in_motion_sideslip_sigma_rad > 0.0 && in_motion_sideslip_sigma_rad < 0.8))
     return fail("alignment.sideslip_sigma_deg: must be in (0, 45)");
+  if (!(heading_hypotheses >= 2 && heading_hypotheses <= 72)) return fail("alignment.heading_hypotheses: must be in [2, 72]");
+  if (!(heading_search_s >= 5.0 && heading_search_s <= 600.0)) return fail("alignment.heading_search_s: must be in [5, 600]");
+  if (!(heading_course_prior > 0.0 && heading_course_prior < 1.0))
+    return fail("alignment.heading_course_prior: must be in (0, 1)");
   if (!(auto_max_gyrocompass_heading_sigma_rad > 0.0) || !(auto_static_speed_mps > 0.0) ||
       !(auto_static_f_std_mps2 > 0.0) || !(auto_static_omega_std_radps > 0.0))
     return fail("alignment: auto thresholds must be > 0");

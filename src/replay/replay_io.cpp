@@ -88,6 +88,10 @@ Expected<ReplayConfig> ReplayConfigFromJson(const nlohmann::json& j, const std::
         } else if (k == "min_speed_mps") c.in_motion_min_speed_mps = v.get<double>();
         else if (k == "window_s") c.in_motion_window_s = v.get<double>();
         else if (k == "sideslip_sigma_deg") c.in_motion_sideslip_sigma_rad = v.get<double>() * kDegToRad;
+        else if (k == "heading_search") c.heading_search = v.get<bool>();
+        else if (k == "heading_hypotheses") c.heading_hypotheses = v.get<int>();
+        else if (k == "heading_search_s") c.heading_search_s = v.get<double>();
+        else if (k == "heading_course_prior") c.heading_course_prior = v.get<double>();
         else if (k == "max_gyrocompass_heading_sigma_deg") c.auto_max_gyrocompass_heading_sigma_rad = v.get<double>() * kDegToRad;
         else if (k == "static_speed_mps") c.auto_static_speed_mps = v.get<double>();
         else if (k == "static_f_std_mps2") c.auto_static_f_std_mps2 = v.get<double>();
@@ -177,6 +181,10 @@ nlohmann::json ToJson(const ReplayConfig& c) {
                     {"min_speed_mps", c.in_motion_min_speed_mps},
                     {"window_s", c.in_motion_window_s},
                     {"sideslip_sigma_deg", c.in_motion_sideslip_sigma_rad * kRadToDeg},
+                    {"heading_search", c.heading_search},
+                    {"heading_hypotheses", c.heading_hypotheses},
+                    {"heading_search_s", c.heading_search_s},
+                    {"heading_course_prior", c.heading_course_prior},
                     {"max_gyrocompass_heading_sigma_deg", c.auto_max_gyrocompass_heading_sigma_rad * kRadToDeg},
                     {"static_speed_mps", c.auto_static_speed_mps},
                     {"static_f_std_mps2", c.auto_static_f_std_mps2},
@@ -286,6 +294,12 @@ Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const 
                     {"gyro_drift_deg_per_h", V3(r.alignment.gyro_drift_deg_per_h)},
                     {"accel_bias_ug", V3(r.alignment.accel_bias_ug)},
                     {"navigation_start_s", r.alignment.navigation_start_s}};
+  if (r.alignment.heading_search.ran) {
+    const auto& h = r.alignment.heading_search;
+    s["alignment"]["heading_search"] = {{"window_s", h.window_s}, {"fixes", h.fixes}, {"chosen", h.chosen},
+                                        {"chosen_offset_deg", h.chosen_offset_deg}, {"offset_deg", h.offset_deg},
+                                        {"posterior", h.posterior}};
+  }
   if (r.alignment.has_truth) {
     s["alignment"]["truth_heading_error_arcmin"] = r.alignment.heading_error_arcmin;
     s["alignment"]["truth_pitch_error_arcsec"] = r.alignment.pitch_error_arcsec;

@@ -56,5 +56,53 @@ for d, limit in (("o5", 5.0), ("o10", 8.0)):
     ends = [o["truth_end_circular_error_m"] for o in s["outages"]]
     print(f"comma2k19: {d[1:]}-s outages, end error vs global_pose: " + ", ".join(f"{e:.2f}" for e in ends) + " m")
     assert len(ends) >= 2 and max(ends) < limit, (d, ends)
-print("comma2k19 replay with the mems preset: ok")
 PY
+# The same real drive with the phone yawed 90 deg about its z axis, and the
+# drive not saying so (raw arrays rotated, nothing declared): the GNSS course
+# is then 90 deg from the IMU's heading, far outside the small-angle error
+# model. The in-motion heading search must find the hypothesis within 15 deg
+# of +90 and the aided solution must match global_pose as before.
+rot="$work/rot90/40"
+mkdir -p "$rot/processed_log/IMU"
+for f in "$seg"/* "$seg"/processed_log/*; do
+  case "$f" in */processed_log|*/processed_log/IMU) ;; *) ln -s "$f" "$rot/${f#"$seg"/}" ;; esac
+done
+"$py" - "$seg" "$rot" "$work/config_rot90.json" <<'PY'
+import json, os, shutil, sys
+import numpy as np
+src, dst, cfg = sys.argv[1:4]
+a = np.deg2rad(-90.0)  # vehicle-frame vectors in the yawed IMU frame: Rz(-90 deg)
+R = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+for name in ("accelerometer", "gyro_uncalibrated", "gyro_bias"):
+    i, o = f"{src}/processed_log/IMU/{name}", f"{dst}/processed_log/IMU/{name}"
+    os.makedirs(o, exist_ok=True)
+    shutil.copy(f"{i}/t", f"{o}/t")
+    v = np.load(f"{i}/value")
+    with open(f"{o}/value", "wb") as fh:
+        np.save(fh, (v @ R.T).astype(v.dtype))
+b = np.load(f"{dst}/processed_log/IMU/gyro_bias/value").mean(0) * 180 / np.pi * 3600
+json.dump({"preset": "mems", "calibration": {"gyro": {"bias_deg_per_h": [float(x) for x in b]}}}, open(cfg, "w"))
+PY
+"$sinsid" import comma2k19 "$rot" -o "$work/rot90.sdrv" >/dev/null 2>&1
+"$sinsid" replay "$work/rot90.sdrv" --config "$work/config_rot90.json" --truth "$work/ref" -o "$work/rot90_aided" 2>/dev/null
+"$sinsid" replay "$work/rot90.sdrv" --config "$work/config_rot90.json" --truth "$work/ref" --outage-every 15:5 -o "$work/rot90_o5" 2>/dev/null
+python3 - "$work" <<'PY'
+import json, math, sys
+w = sys.argv[1]
+base = json.load(open(f"{w}/aided/summary.json"))
+s = json.load(open(f"{w}/rot90_aided/summary.json"))
+hs, f = s["alignment"]["heading_search"], s["filter"]
+n = f["updates_accepted"] + f["updates_rejected"]
+hrms = s["metrics"]["truth_horizontal_rms_m"]
+dh = math.remainder(s["alignment"]["heading_deg"] - base["alignment"]["heading_deg"], 360)
+ends = [o["truth_end_circular_error_m"] for o in json.load(open(f"{w}/rot90_o5/summary.json"))["outages"]]
+print(f"comma2k19, phone yawed 90 deg (undeclared): heading search chose {hs['chosen_offset_deg']:+.0f} deg "
+      f"(posterior {hs['posterior'][hs['chosen']]:.4f}, course {hs['posterior'][0]:.2g}); start heading "
+      f"{dh:+.1f} deg from the unrotated run's; aided horizontal RMS vs global_pose {hrms:.2f} m, rejected "
+      f"{f['updates_rejected']} of {n}; 5-s outage end errors " + ", ".join(f"{e:.2f}" for e in ends) + " m")
+assert abs(math.remainder(hs["chosen_offset_deg"] - 90.0, 360)) <= 15.0 + 1e-9, hs
+assert hrms < 3.0, hrms
+assert f["updates_rejected"] <= 0.02 * n and f["divergence_resets"] == 0, f
+assert len(ends) >= 2 and max(ends) < 5.0, ends
+PY
+echo "comma2k19 replay with the mems preset: ok"

@@ -98,7 +98,11 @@ TEST(AlignInMotion, MemsCarAlreadyDrivingAlignsFromTheGnssCourse) {
   ASSERT_TRUE(r.ok()) << r.error().ToString();
   const auto& a = r->alignment;
   EXPECT_EQ(a.method, "in_motion");
-  EXPECT_EQ(a.method_reason, "configured");
+  // Configured; the heading search kept the course (hypothesis 0).
+  EXPECT_EQ(a.method_reason.rfind("configured; heading search: 12 hypotheses", 0), 0u) << a.method_reason;
+  ASSERT_TRUE(a.heading_search.ran);
+  EXPECT_EQ(a.heading_search.chosen, 0);
+  EXPECT_GT(a.heading_search.posterior[0], 0.9);
   // The first GNSS window of alignment.window_s (1 s) after the start.
   EXPECT_GE(a.navigation_start_s, 30.9);
   EXPECT_LE(a.navigation_start_s, 31.5);
@@ -155,6 +159,84 @@ TEST(AlignInMotion, WideInitialHeadingErrorConverges) {
   EXPECT_LT(std::abs(Wrap180(HeadingErrorAt(*r, s.truth, 280.0) - mount_deg)), 0.5);
   EXPECT_EQ(r->filter_stats.divergence_resets, 0);
   EXPECT_LT(r->filter_stats.updates_rejected, r->filter_stats.updates_accepted / 20);
+}
+
+// The MEMS car with its IMU yawed by mount_deg about body z that the drive
+// does not declare (vehicle-frame vectors in the IMU frame: Rz(-mount)).
+sim::SimulationResult MemsCarMountedAt(double mount_deg) {
+  sim::SimulationResult s = MemsCar();
+  const Mat3 R_imu_veh = Eigen::AngleAxisd(-mount_deg * kDegToRad, Vec3::UnitZ()).toRotationMatrix();
+  for (auto& rec : s.drive.imu.records) {
+    const Vec3 w = R_imu_veh * Vec3(rec.gyro[0], rec.gyro[1], rec.gyro[2]);
+    const Vec3 f = R_imu_veh * Vec3(rec.accel[0], rec.accel[1], rec.accel[2]);
+    for (int k = 0; k < 3; ++k) rec.gyro[k] = w[k], rec.accel[k] = f[k];
+  }
+  s.drive.meta.lever_arm_b_m = R_imu_veh * s.drive.meta.lever_arm_b_m;
+  return s;
+}
+
+// Beyond the small-angle model: IMU mounted 90, 180 (backwards) and -135 deg
+// off the vehicle axis, so the course is that far from the IMU's heading.
+// The heading search (a Gaussian sum of 12 filters about f_n, replay/
+// heading_search.hpp) must pick the hypothesis within half a spacing (15 deg)
+// of the truth, and the filter must then converge as in the 25-deg case.
+class AlignHeadingSearch : public ::testing::TestWithParam<double> {};
+
+TEST_P(AlignHeadingSearch, PicksTheRightHypothesisAndConverges) {
+  const double mount_deg = GetParam();
+  const sim::SimulationResult s = MemsCarMountedAt(mount_deg);
+  const ReferenceTrajectory ref = test::Reference(s.truth);
+  ReplayConfig c = MemsConfig();
+  c.alignment_method = AlignmentMethod::kInMotion;
+  c.coarse_start_s = 30.0;
+  c.nav_output_rate_hz = 0;
+  auto r = Replay(s.drive, c, &ref);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  const auto& hs = r->alignment.heading_search;
+  ASSERT_TRUE(hs.ran);
+  ASSERT_EQ(hs.posterior.size(), 12u);
+  EXPECT_GT(hs.fixes, 250);  // 60 s of 5-Hz fixes
+  EXPECT_LE(std::abs(Wrap180(hs.chosen_offset_deg - mount_deg)), 15.0 + 1e-9) << r->alignment.method_reason;
+  EXPECT_GT(hs.posterior[hs.chosen], 0.5);
+  // The start heading (chosen hypothesis) against the IMU's truth heading
+  // (vehicle + mount), within 3 of its own sigma (pi / 12 = 15 deg).
+  const double e0 = Wrap180(r->alignment.heading_error_arcmin / 60.0 - mount_deg);
+  EXPECT_NEAR(r->alignment.heading_sigma_deg, 15.0, 0.5);
+  EXPECT_LT(std::abs(e0), 3.0 * r->alignment.heading_sigma_deg);
+  EXPECT_LT(std::abs(Wrap180(HeadingErrorAt(*r, s.truth, 120.0) - mount_deg)), 1.0);
+  EXPECT_LT(std::abs(Wrap180(HeadingErrorAt(*r, s.truth, 280.0) - mount_deg)), 0.5);
+  EXPECT_LT(r->truth_horizontal_rms_m, 1.5);
+  EXPECT_EQ(r->filter_stats.divergence_resets, 0);
+  EXPECT_LT(r->filter_stats.updates_rejected, r->filter_stats.updates_accepted / 20);
+  std::printf("mount %+.0f deg: chosen %+.0f deg (posterior %.4f), start error %+.2f deg, at 120 s %+.3f, at 280 s %+.3f deg, "
+              "horizontal rms %.2f m\n",
+              mount_deg, hs.chosen_offset_deg, hs.posterior[hs.chosen], e0,
+              Wrap180(HeadingErrorAt(*r, s.truth, 120.0) - mount_deg), Wrap180(HeadingErrorAt(*r, s.truth, 280.0) - mount_deg),
+              r->truth_horizontal_rms_m);
+}
+
+INSTANTIATE_TEST_SUITE_P(MountYaw, AlignHeadingSearch, ::testing::Values(90.0, 180.0, -135.0));
+
+// Without the search the 90-deg case is outside the small-angle error model:
+// the heading does not come back (this is what the search is for).
+TEST(AlignHeadingSearch, WithoutItA90DegreeCourseErrorDoesNotConverge) {
+  const sim::SimulationResult s = MemsCarMountedAt(90.0);
+  const ReferenceTrajectory ref = test::Reference(s.truth);
+  ReplayConfig c = MemsConfig();
+  c.alignment_method = AlignmentMethod::kInMotion;
+  c.coarse_start_s = 30.0;
+  c.nav_output_rate_hz = 0;
+  c.heading_search = false;
+  auto r = Replay(s.drive, c, &ref);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  EXPECT_FALSE(r->alignment.heading_search.ran);
+  const double e280 = std::abs(Wrap180(HeadingErrorAt(*r, s.truth, 280.0) - 90.0));
+  const bool failed = e280 > 5.0 || r->truth_horizontal_rms_m > 10.0 ||
+                      r->filter_stats.updates_rejected > r->filter_stats.updates_accepted / 5;
+  std::printf("mount 90 deg without the search: heading error at 280 s %.1f deg, horizontal rms %.1f m, %lld of %lld updates rejected\n",
+              e280, r->truth_horizontal_rms_m, static_cast<long long>(r->filter_stats.updates_rejected),
+              static_cast<long long>(r->filter_stats.updates_accepted + r->filter_stats.updates_rejected));
+  EXPECT_TRUE(failed) << "heading error at 280 s " << e280 << " deg, horizontal rms " << r->truth_horizontal_rms_m;
 }
 
 TEST(AlignAuto, ChoosesInMotionWhenDrivingAndSaysWhy) {

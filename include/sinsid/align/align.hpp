@@ -92,6 +92,9 @@ struct InMotionAlignment {
   /// heading from the course (velocity noise over the speed) and the assumed
   /// sideslip.
   Vec3 att_sigma_rad = Vec3::Zero();
+  /// Mean specific force over the window, n frame (m/s^2): R_n_b f_b = f_n
+  /// holds for q_n_b rotated about f_n by any angle (the heading family).
+  Vec3 f_n_mps2 = Vec3::Zero();
 };
 
 /// Errors when the window is too short, the speed too low for a course or the

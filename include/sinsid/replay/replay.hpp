@@ -61,6 +61,22 @@ struct ReplayConfig {
   double in_motion_window_s = 1.0;
   /// In motion: 1-sigma of the angle between the velocity and body x (sideslip, crab, mounting).
   double in_motion_sideslip_sigma_rad = 2.0 * kDegToRad;
+  /// In motion: heading search (JSON alignment.heading_search), for a course
+  /// that is not the heading (undeclared mounting yaw, reversing, crab). The
+  /// in-motion attitude fixes the specific force f_n = R_n_b f_b; every
+  /// rotation about f_n keeps that, so the unknown heading is a one-parameter
+  /// family. A Gaussian-sum bank of heading_hypotheses navigation filters,
+  /// rotated by 2 pi i / n about f_n (heading 1-sigma pi / n each), runs on
+  /// the GNSS for heading_search_s; each weight is multiplied by the
+  /// innovation likelihood N(nu; 0, S) of every fix. Hypothesis 0 (the
+  /// course) has prior weight heading_course_prior, the others share the rest.
+  /// Navigation then starts at the alignment epoch from the most probable one
+  /// (from the course's own sigma when it is hypothesis 0: the replay is then
+  /// the same as without the search; else with heading sigma pi / n).
+  bool heading_search = true;
+  int heading_hypotheses = 12;
+  double heading_search_s = 60.0;
+  double heading_course_prior = 0.5;
   /// Auto: gyrocompass only when its heading sigma, sqrt(sigma_drift^2 +
   /// ARW^2 / T_fine) / (Omega_ie cos lat), is below this; and only at rest.
   double auto_max_gyrocompass_heading_sigma_rad = 3.0 * kDegToRad;
@@ -167,6 +183,16 @@ struct AlignmentResult {
   /// Alignment minus truth at navigation start (when the reference has attitude).
   bool has_truth = false;
   double heading_error_arcmin = 0, pitch_error_arcsec = 0, roll_error_arcsec = 0;
+  /// In-motion heading search (ReplayConfig::heading_search), when it ran.
+  struct HeadingSearch {
+    bool ran = false;
+    double window_s = 0;                 ///< GNSS time the bank used
+    int fixes = 0;                       ///< GNSS epochs it weighed
+    int chosen = 0;                      ///< hypothesis navigation started from
+    double chosen_offset_deg = 0;        ///< its rotation about f_n from the course attitude
+    std::vector<double> offset_deg;      ///< per hypothesis
+    std::vector<double> posterior;       ///< per hypothesis, sums to 1
+  } heading_search;
 };
 
 struct ReplayResult {
