@@ -191,6 +191,7 @@ nlohmann::json MetadataToJson(const DriveMetadata& m) {
   for (const auto& s : m.sources) src.push_back({{"path", s.path}, {"sha256", s.sha256}, {"role", s.role}});
   j["sources"] = src;
   j["importer"] = m.importer;
+  if (!m.imu_preset.empty()) j["imu_preset"] = m.imu_preset;  // absent in older files
   return j;
 }
 
@@ -223,6 +224,7 @@ Expected<DriveMetadata> MetadataFromJson(const nlohmann::json& j, const std::str
                            s.at("role").get<std::string>()});
     }
     m.importer = j.at("importer").get<std::string>();
+    if (j.contains("imu_preset")) m.imu_preset = j["imu_preset"].get<std::string>();
   } catch (const nlohmann::json::exception& e) {
     return BadInput(where, 0, "header", std::string("bad drive metadata: ") + e.what());
   }

@@ -33,6 +33,9 @@
 //            {"rpy_deg": [r, p, y]} (R_b_s = Rz(y) Ry(p) Rx(r)) or
 //            {"q_b_s_wxyz": [w, x, y, z]}. Sets DriveMetadata::q_b_s; the data
 //            stay in sensor axes.
+//   "preset": "navigation"|"tactical"|"mems" (IMU streams): the unit's grade,
+//            stored as DriveMetadata::imu_preset; replay and identify use it
+//            when neither the config nor --preset names one.
 // A column C is a 0-based index or, with "header": true, a header name.
 // Exactly one of "imu" / "gnss" per stream.
 #include <algorithm>
@@ -207,13 +210,25 @@ Status ParseMounting(const json& j, const MapCtx& c, CsvMapping* m) {
 
 Status ParseStream(const json& j, const MapCtx& c, CsvMapping* m) {
   if (Status s = CheckKeys(j, c, "", {"name", "delimiter", "skip_lines", "header", "comment_prefix", "columns", "time",
-                                       "imu", "gnss", "mounting"});
+                                       "imu", "gnss", "mounting", "preset"});
       !s) {
     return s;
   }
   if (j.contains("name")) {
     if (!j["name"].is_string()) return c.Bad("name", "expected a string");
     m->name = j["name"].get<std::string>();
+  }
+  if (j.contains("preset")) {
+    // The names are the replay's (replay/preset.hpp); the importing tool and
+    // the replay check them. Here: a plain lower-case word, on an IMU stream.
+    const auto& p = j["preset"];
+    if (!p.is_string() || p.get<std::string>().empty() ||
+        !std::all_of(p.get_ref<const std::string&>().begin(), p.get_ref<const std::string&>().end(),
+                     [](char ch) { return (ch >= 'a' && ch <= 'z') || ch == '_'; })) {
+      return c.Bad("preset", "expected a preset name: navigation, tactical or mems");
+    }
+    if (!j.contains("imu")) return c.Bad("preset", "only an IMU stream names a preset");
+    m->preset = p.get<std::string>();
   }
   if (j.contains("delimiter")) {
     const auto& d = j["delimiter"];
@@ -745,6 +760,13 @@ Expected<ImportResult> ImportCsv(const std::string& mapping_json, const std::vec
       have_gyro = have_gyro || mp.gyro.present;
       have_accel = have_accel || mp.accel.present;
       if (mp.has_mounting) m.q_b_s = mp.q_b_s;
+      if (!mp.preset.empty()) {
+        if (!m.imu_preset.empty() && m.imu_preset != mp.preset) {
+          return Error{ErrorCode::kBadUsage, mp.where, 0, "preset",
+                       "streams name different presets (\"" + m.imu_preset + "\", \"" + mp.preset + "\")"};
+        }
+        m.imu_preset = mp.preset;
+      }
       if (mp.gyro.present && mp.accel.present) {
         r.drive.imu = std::move(part.imu);
       } else {

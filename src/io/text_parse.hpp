@@ -153,6 +153,7 @@ struct CsvMapping {
   std::string frame = "ned";           ///< "ned", "enu" or "neu"
   bool has_mounting = false;
   Quat q_b_s = Quat::Identity();
+  std::string preset;  ///< IMU grade preset named by the mapping (IMU streams), or empty
 };
 Expected<std::vector<CsvMapping>> ParseCsvMapping(std::string_view json_text, const std::string& file);
 /// Parses one data stream into `drive` (IMU or GNSS part); `tag` maps the time

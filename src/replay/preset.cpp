@@ -29,6 +29,25 @@ const ImuPreset* FindImuPreset(std::string_view name) {
   return nullptr;
 }
 
+Expected<std::string> PresetNamedByDrives(const std::vector<const io::DriveMetadata*>& drives) {
+  std::string name, from;
+  for (const io::DriveMetadata* m : drives) {
+    if (m == nullptr || m->imu_preset.empty()) continue;
+    if (FindImuPreset(m->imu_preset) == nullptr) {
+      return BadInput(m->name, 0, "meta.imu_preset",
+                      "unknown preset \"" + m->imu_preset + "\" (navigation, tactical, mems)");
+    }
+    if (!name.empty() && name != m->imu_preset) {
+      return Error{ErrorCode::kBadUsage, m->name, 0, "meta.imu_preset",
+                   "names preset \"" + m->imu_preset + "\", drive " + from + " names \"" + name +
+                       "\"; state one with --preset"};
+    }
+    name = m->imu_preset;
+    from = m->name;
+  }
+  return name;
+}
+
 void ApplyImuPreset(const ImuPreset& p, ReplayConfig* c) {
   c->preset = p.name;
   auto& f = c->filter;

@@ -11,6 +11,7 @@
 
 #include "common/test_paths.hpp"
 #include "io/text_parse.hpp"
+#include "sinsid/io/drive_file.hpp"
 #include "sinsid/io/importers.hpp"
 
 namespace sinsid::io {
@@ -448,6 +449,39 @@ TEST(ImportCsv, TwoSingleTriadStreamsMergeOnTime) {
   EXPECT_FALSE(ImportCsv((dir / "m.json").string(), {a, g2}, {}).ok());
 }
 
+// A mapping names the unit's IMU grade preset: it lands in the drive's
+// metadata and survives the binary drive file (replay and identify use it
+// when the config names none: tests/replay/test_preset.cpp, replay_real_walk).
+TEST(ImportCsv, MappingNamesTheImuPresetAndTheDriveFileKeepsIt) {
+  const auto dir = test::ScratchDir("csv_preset");
+  Write(dir, "m.json", R"([
+    {"delimiter": "whitespace", "columns": 4, "time": {"column": 0, "unit": "s", "base": "device"}, "preset": "mems",
+     "imu": {"accel": {"columns": [1, 2, 3], "unit": "m/s^2"}}},
+    {"delimiter": "whitespace", "columns": 4, "time": {"column": 0, "unit": "s", "base": "device"},
+     "imu": {"gyro": {"columns": [1, 2, 3], "unit": "rad/s"}}}])");
+  const auto a = Write(dir, "a.txt", "0.00 0 0 9.8\n0.01 0 0 9.8\n0.02 0 0 9.8\n");
+  const auto g = Write(dir, "g.txt", "0.00 0 0 0\n0.01 0 0 0\n0.02 0 0 0\n");
+  auto r = ImportCsv((dir / "m.json").string(), {a, g}, {});
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  EXPECT_EQ(r->drive.meta.imu_preset, "mems");
+  const std::string path = (dir / "p.sdrv").string();
+  ASSERT_TRUE(WriteDriveFile(r->drive, path, true).ok());
+  auto d = ReadDriveFile(path);
+  ASSERT_TRUE(d.ok()) << d.error().ToString();
+  EXPECT_EQ(d->meta.imu_preset, "mems");
+  // Without a preset the metadata has none (and older files, without the key, read as none).
+  EXPECT_FALSE(MetadataToJson(DriveMetadata{}).contains("imu_preset"));
+  // Two streams naming different presets: which one?
+  Write(dir, "m2.json", R"([
+    {"delimiter": "whitespace", "columns": 4, "time": {"column": 0, "unit": "s", "base": "device"}, "preset": "mems",
+     "imu": {"accel": {"columns": [1, 2, 3], "unit": "m/s^2"}}},
+    {"delimiter": "whitespace", "columns": 4, "time": {"column": 0, "unit": "s", "base": "device"}, "preset": "tactical",
+     "imu": {"gyro": {"columns": [1, 2, 3], "unit": "rad/s"}}}])");
+  auto bad = ImportCsv((dir / "m2.json").string(), {a, g}, {});
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.error().field, "preset");
+}
+
 TEST(ImportCsv, GnssOnlyStreamWithMslHeight) {
   const auto dir = test::ScratchDir("csv_gnss");
   Write(dir, "m.json", R"({"time": {"column": 0, "unit": "s", "base": "gpst"},
@@ -501,6 +535,11 @@ TEST(ImportCsv, MappingErrorsNameTheKey) {
           "mounting": {"axes": ["x", "y", "-z"]}})",
        "mounting.axes"},
       {R"([{"time": {"column": 0, "unit": "s"}, "gnss": {"lat": 1, "lon": 2}}])", "[0].gnss.height"},
+      {R"({"time": {"column": 0, "unit": "s"}, "imu": {"gyro": {"columns": [1,2,3], "unit": "rad/s"}}, "preset": 3})",
+       "preset"},
+      {R"({"time": {"column": 0, "unit": "s"}, "imu": {"gyro": {"columns": [1,2,3], "unit": "rad/s"}}, "preset": "MEMS!"})",
+       "preset"},
+      {R"({"time": {"column": 0, "unit": "s"}, "gnss": {"lat": 1, "lon": 2, "height": 3}, "preset": "mems"})", "preset"},
   };
   for (const Case& c : cases) {
     auto m = internal::ParseCsvMapping(c.json, "m.json");

@@ -63,6 +63,24 @@ for o, limit in ((5, 3.0), (10, 8.0)):
     assert len(ends) >= 2 and max(ends) < limit, ends
 PY
 # Refusals (exit 2, the GNSS file named): a drive that already has GNSS, a time-base mismatch, bad syntax.
+# The same unit imported with a mapping that names its preset: replay and
+# identify take it when the config names none, and the result is the same.
+python3 - "$src/datasets/mappings/rtklibexplorer-imu.json" "$work/mapping_mems.json" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1])); m["preset"] = "mems"; json.dump(m, open(sys.argv[2], "w"))
+PY
+"$sinsid" import csv "$work/mapping_mems.json" "$walk/imu_1730.csv" --tolerant \
+  --gnss "rtklib-pos:$walk/gnss_1730_sf.pos" -o "$work/walk_mems.sdrv" 2>/dev/null
+"$sinsid" info "$work/walk_mems.sdrv" --json | grep -q '"imu_preset": *"mems"' || { echo "imu_preset not in the drive"; exit 1; }
+echo '{"alignment": {"min_speed_mps": 1.0}}' > "$work/speed.json"
+"$sinsid" replay "$work/walk_mems.sdrv" --config "$work/speed.json" --outage-every 30:5 -o "$work/named5" 2>"$work/named5.txt"
+grep -q "preset mems (named by the drive's import mapping)" "$work/named5.txt" || { cat "$work/named5.txt"; exit 1; }
+python3 - "$work/mems5/summary.json" "$work/named5/summary.json" <<'PY'
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
+assert a["metrics"] == b["metrics"] and a["outages"] == b["outages"], "preset from the mapping differs from --config preset"
+print("walk: preset named by the import mapping gives the same replay as the config's preset")
+PY
 set +e
 "$sinsid" import rtklib-pos "$walk/gnss_1730_sf.pos" --gnss "rtklib-pos:$walk/gnss_1730_sf.pos" -o "$work/x1.sdrv" 2>"$work/e1.txt"; rc1=$?
 "$sinsid" import gnss-ins-sim "$data/gnss-ins-sim-public" --gnss "rtklib-pos:$walk/gnss_1730_sf.pos" -o "$work/x2.sdrv" 2>"$work/e2.txt"; rc2=$?

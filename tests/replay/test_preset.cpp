@@ -46,3 +46,33 @@ TEST(ImuPreset, MemsSetsTheNoiseModelAndAlignmentAndConfigKeysOverrideIt) {
 
 }  // namespace
 }  // namespace sinsid::replay
+
+namespace sinsid::replay {
+namespace {
+
+// The preset an import mapping names (DriveMetadata::imu_preset) is the
+// default for a config that names none; drives must agree, names must exist.
+TEST(ImuPreset, NamedByTheDrivesImportMappings) {
+  io::DriveMetadata a, b, none;
+  a.name = "a", b.name = "b", none.name = "n";
+  a.imu_preset = "mems";
+  b.imu_preset = "mems";
+  auto p = PresetNamedByDrives({&a, &none, &b});
+  ASSERT_TRUE(p.ok()) << p.error().ToString();
+  EXPECT_EQ(*p, "mems");
+  p = PresetNamedByDrives({&none});
+  ASSERT_TRUE(p.ok());
+  EXPECT_EQ(*p, "");
+  b.imu_preset = "tactical";
+  p = PresetNamedByDrives({&a, &b});
+  ASSERT_FALSE(p.ok());
+  EXPECT_EQ(p.error().file, "b");
+  EXPECT_NE(p.error().message.find("\"mems\""), std::string::npos) << p.error().ToString();
+  b.imu_preset = "fog";
+  p = PresetNamedByDrives({&b});
+  ASSERT_FALSE(p.ok());
+  EXPECT_EQ(p.error().field, "meta.imu_preset");
+}
+
+}  // namespace
+}  // namespace sinsid::replay

@@ -119,6 +119,21 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
       ctx.tool_version = SINSID_VERSION;
       ctx.git_hash = SINSID_GIT_HASH;
       ctx.started_utc = started;
+      // Load drives (zero-copy) first: their import mappings may name the
+      // preset. They outlive the problem.
+      std::vector<io::Drive> loaded;
+      std::vector<std::pair<std::string, std::string>> drive_inputs;
+      loaded.reserve(a->drives.size() + a->holdout.size());
+      for (size_t i = 0; i < a->drives.size() + a->holdout.size(); ++i) {
+        const bool held = i >= a->drives.size();
+        const std::string& path = held ? a->holdout[i - a->drives.size()] : a->drives[i];
+        auto d = io::ReadDriveFile(path);
+        if (!d) return Fail(d.error());
+        loaded.push_back(std::move(*d));
+        auto sha = Sha256File(path);
+        if (!sha) return Fail(sha.error());
+        drive_inputs.emplace_back(path, *sha);
+      }
       nlohmann::json cj = nlohmann::json::object();
       if (!a->config.empty()) {
         auto j = ReadJson(a->config);
@@ -126,6 +141,12 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
         cj = *j;
       }
       if (Status s = MergePresetOption(a->preset, a->config, &cj); !s) return Fail(s.error());
+      if (!cj.is_object()) return Fail(BadInput(a->config, 0, "", "config must be a JSON object"));
+      {
+        std::vector<const io::DriveMetadata*> metas;
+        for (const auto& d : loaded) metas.push_back(&d.meta);
+        if (Status s = MergeDrivePreset(metas, &cj); !s) return Fail(s.error());
+      }
       if (!cj.empty()) {
         auto c = replay::ReplayConfigFromJson(cj, a->config.empty() ? "--preset" : a->config);
         if (!c) return Fail(c.error());
@@ -144,21 +165,9 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
         auto sha = Sha256File(*f);
         if (sha) ctx.inputs.emplace_back(*f, *sha);
       }
-      // Load drives (zero-copy) and truths; they outlive the problem.
-      std::vector<io::Drive> loaded;
+      ctx.inputs.insert(ctx.inputs.end(), drive_inputs.begin(), drive_inputs.end());
       std::vector<replay::ReferenceTrajectory> refs(a->truths.size());
-      loaded.reserve(a->drives.size() + a->holdout.size());
       std::vector<ident::DriveCase> cases, holdout;
-      for (size_t i = 0; i < a->drives.size() + a->holdout.size(); ++i) {
-        const bool held = i >= a->drives.size();
-        const std::string& path = held ? a->holdout[i - a->drives.size()] : a->drives[i];
-        auto d = io::ReadDriveFile(path);
-        if (!d) return Fail(d.error());
-        loaded.push_back(std::move(*d));
-        auto sha = Sha256File(path);
-        if (!sha) return Fail(sha.error());
-        ctx.inputs.emplace_back(path, *sha);
-      }
       for (size_t i = 0; i < a->truths.size(); ++i) {
         auto r = LoadReference(a->truths[i]);
         if (!r) return Fail(r.error());

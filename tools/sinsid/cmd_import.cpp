@@ -102,6 +102,9 @@ void Register_import(CLI::App& app, CommandRegistry& reg) {
         if (!m) return Fail(m.error());
         r = std::move(m);
       }
+      if (const std::string& p = r->drive.meta.imu_preset; !p.empty() && replay::FindImuPreset(p) == nullptr) {
+        return Fail(BadInput(a->inputs.front(), 0, "preset", "unknown preset \"" + p + "\" (navigation, tactical, mems)"));
+      }
       PrintReport(*r, a->format, a->out);
       if (Status s = io::WriteDriveFile(r->drive, a->out, a->force); !s) return Fail(s.error());
       return 0;

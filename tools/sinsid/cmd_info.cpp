@@ -42,6 +42,7 @@ void Register_info(CLI::App& app, CommandRegistry& reg) {
       }
       std::printf("lever arm    %.3f %.3f %.3f m (body FRD)\n", m.lever_arm_b_m.x(), m.lever_arm_b_m.y(), m.lever_arm_b_m.z());
       std::printf("mounting     q_b_s = [%.9f %.9f %.9f %.9f] (w x y z)\n", m.q_b_s.w(), m.q_b_s.x(), m.q_b_s.y(), m.q_b_s.z());
+      if (!m.imu_preset.empty()) std::printf("imu preset   %s (named by the import mapping)\n", m.imu_preset.c_str());
       for (const auto& src : m.sources) std::printf("source       %s %s %s\n", src.role.c_str(), src.sha256.c_str(), src.path.c_str());
       return 0;
     };

@@ -61,6 +61,8 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
       if (a->report) {
         if (Status s = CheckRunReportWritable(a->out, a->force); !s) return Fail(s.error());
       }
+      auto d = io::ReadDriveFile(a->drive);
+      if (!d) return Fail(d.error());
       replay::ReplayConfig cfg;
       nlohmann::json j = nlohmann::json::object();
       if (!a->config.empty()) {
@@ -70,6 +72,8 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
         if (j.is_discarded()) return Fail(BadInput(a->config, 0, "", "not valid JSON"));
       }
       if (Status s = MergePresetOption(a->preset, a->config, &j); !s) return Fail(s.error());
+      if (!j.is_object()) return Fail(BadInput(a->config, 0, "", "config must be a JSON object"));
+      if (Status s = MergeDrivePreset({&d->meta}, &j); !s) return Fail(s.error());
       if (!j.empty()) {
         // A calibration.json written by `sinsid identify` wraps the config.
         auto c = replay::ReplayConfigFromJson(j, a->config.empty() ? "--preset" : a->config);
@@ -89,8 +93,6 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
       if (a->smooth) cfg.output_smoothed = true;
       std::string why;
       if (!cfg.IsValid(&why)) return Fail(Error{ErrorCode::kBadUsage, "config", 0, "", why});
-      auto d = io::ReadDriveFile(a->drive);
-      if (!d) return Fail(d.error());
       replay::ReferenceTrajectory ref;
       sim::Truth sim_truth;  // kept for the report curves (simulator truth files only)
       if (!a->truth.empty()) {

@@ -10,6 +10,8 @@
 #include <string>
 
 #include "sinsid/core/status.hpp"
+#include "sinsid/io/drive.hpp"
+#include "sinsid/replay/preset.hpp"
 
 namespace sinsid::cli {
 
@@ -44,6 +46,23 @@ inline Status MergePresetOption(const std::string& preset, const std::string& co
                  "config says preset " + (*j)["preset"].dump() + ", --preset says \"" + preset + "\""};
   }
   (*j)["preset"] = preset;
+  return {};
+}
+
+/// After MergePresetOption: a config that names no preset takes the one the
+/// drives' import mappings name (replay::PresetNamedByDrives), said on stderr;
+/// one that names another keeps its own, also said.
+inline Status MergeDrivePreset(const std::vector<const io::DriveMetadata*>& drives, nlohmann::json* j) {
+  auto named = replay::PresetNamedByDrives(drives);
+  if (!named) return named.error();
+  if (named->empty()) return {};
+  if (!j->contains("preset")) {
+    (*j)["preset"] = *named;
+    std::cerr << "preset " << *named << " (named by the drive's import mapping)\n";
+  } else if ((*j)["preset"] != *named) {
+    std::cerr << "preset " << (*j)["preset"].get<std::string>() << " (the config or --preset; the drive's import mapping names "
+              << *named << ")\n";
+  }
   return {};
 }
 

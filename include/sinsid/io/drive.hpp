@@ -123,6 +123,10 @@ struct DriveMetadata {
   std::optional<GeodeticPosition> initial_alignment_position;  ///< the paper's PIA
   std::vector<SourceFile> sources;
   std::string importer;                ///< format that produced it
+  /// IMU grade preset named by the import mapping ("navigation", "tactical",
+  /// "mems"; replay/preset.hpp), empty when none: the replay and identify
+  /// default when neither the config nor --preset names one.
+  std::string imu_preset;
 };
 
 struct Drive {

@@ -36,4 +36,9 @@ const std::vector<ImuPreset>& ImuPresets();
 /// c->preset (read by ident::BindParameters for the priors and bounds).
 void ApplyImuPreset(const ImuPreset& p, ReplayConfig* c);
 
+/// The preset the drives' import mappings name (io::DriveMetadata::imu_preset),
+/// for a config that names none; "" when no drive names one. Errors: an
+/// unknown name, or drives that name different presets.
+Expected<std::string> PresetNamedByDrives(const std::vector<const io::DriveMetadata*>& drives);
+
 }  // namespace sinsid::replay
