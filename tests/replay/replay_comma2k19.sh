@@ -86,11 +86,13 @@ PY
 "$sinsid" import comma2k19 "$rot" -o "$work/rot90.sdrv" >/dev/null 2>&1
 "$sinsid" replay "$work/rot90.sdrv" --config "$work/config_rot90.json" --truth "$work/ref" -o "$work/rot90_aided" 2>/dev/null
 "$sinsid" replay "$work/rot90.sdrv" --config "$work/config_rot90.json" --truth "$work/ref" --outage-every 15:5 -o "$work/rot90_o5" 2>/dev/null
-python3 - "$work" <<'PY'
+python3 - "$work" "$src/schemas/replay-summary.schema.json" <<'PY'
 import json, math, sys
+import jsonschema
 w = sys.argv[1]
 base = json.load(open(f"{w}/aided/summary.json"))
 s = json.load(open(f"{w}/rot90_aided/summary.json"))
+jsonschema.validate(s, json.load(open(sys.argv[2])))  # alignment.heading_search included
 hs, f = s["alignment"]["heading_search"], s["filter"]
 n = f["updates_accepted"] + f["updates_rejected"]
 hrms = s["metrics"]["truth_horizontal_rms_m"]
