@@ -1,9 +1,12 @@
 // Replay config JSON and output files.
 #include <algorithm>
+#include <charconv>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <string>
+#include <string_view>
 
 #include "sinsid/io/drive_file.hpp"
 #include "sinsid/io/summary.hpp"
@@ -12,6 +15,78 @@
 
 namespace sinsid::replay {
 namespace {
+
+/// Buffered CSV output: numbers with std::to_chars (fixed, precision p gives
+/// the same characters as printf "%.pf": both round the exact binary value
+/// to nearest; checked on 3.2 million values including exact ties), written
+/// in 64-KiB blocks. printf's format parsing and locale handling were ~12 %
+/// of a 100-Hz replay's wall time (perf, docs/replay.md "Profile").
+/// Write errors (disk full) are reported by Close().
+class CsvFile {
+ public:
+  Status Open(const std::filesystem::path& p) {
+    path_ = p.string();
+    f_ = std::fopen(path_.c_str(), "w");
+    if (f_ == nullptr) return IoError(path_, "cannot write");
+    buf_.reserve(kBlock + 4096);
+    return {};
+  }
+  ~CsvFile() {
+    if (f_ != nullptr) std::fclose(f_);
+  }
+  CsvFile& Text(std::string_view t) {
+    buf_.append(t);
+    return *this;
+  }
+  CsvFile& Fixed(double v, int precision) {
+    Sep();
+    char tmp[400];
+    const auto r = std::to_chars(tmp, tmp + sizeof tmp, v, std::chars_format::fixed, precision);
+    buf_.append(tmp, r.ptr);
+    return *this;
+  }
+  CsvFile& Int(long long v) {
+    Sep();
+    char tmp[24];
+    const auto r = std::to_chars(tmp, tmp + sizeof tmp, v);
+    buf_.append(tmp, r.ptr);
+    return *this;
+  }
+  CsvFile& Field(std::string_view t) {
+    Sep();
+    buf_.append(t);
+    return *this;
+  }
+  CsvFile& EndRow() {
+    buf_.push_back('\n');
+    first_ = true;
+    if (buf_.size() >= kBlock) Flush();
+    return *this;
+  }
+  Status Close() {
+    Flush();
+    const bool ok = !failed_ && std::fclose(f_) == 0;
+    f_ = nullptr;
+    if (!ok) return IoError(path_, "write failed (disk full?)");
+    return {};
+  }
+
+ private:
+  static constexpr size_t kBlock = 64 * 1024;
+  void Sep() {
+    if (!first_) buf_.push_back(',');
+    first_ = false;
+  }
+  void Flush() {
+    if (!buf_.empty() && std::fwrite(buf_.data(), 1, buf_.size(), f_) != buf_.size()) failed_ = true;
+    buf_.clear();
+  }
+  std::string path_;
+  std::FILE* f_ = nullptr;
+  std::string buf_;
+  bool first_ = true, failed_ = false;
+};
+
 
 Error KeyError(const std::string& where, const std::string& key, const std::string& msg) {
   return Error{ErrorCode::kBadUsage, where, 0, key, msg};
@@ -218,51 +293,54 @@ Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const 
       }
     }
   }
-  auto open = [&](const char* name) {
-    return std::unique_ptr<std::FILE, int (*)(std::FILE*)>(std::fopen((fs::path(dir) / name).c_str(), "w"), &std::fclose);
-  };
   // nav.csv, and nav_smoothed.csv (same columns) when the smoother ran.
   auto write_nav = [&](const char* name, const std::vector<NavRow>& rows) -> Status {
-    auto f = open(name);
-    if (!f) return IoError(dir, std::string("cannot write ") + name);
-    std::fputs("time_s,lat_deg,lon_deg,h_m,ve_mps,vn_mps,vu_mps,heading_deg,pitch_deg,roll_deg\n", f.get());
+    CsvFile f;
+    if (Status st = f.Open(fs::path(dir) / name); !st) return st;
+    f.Text("time_s,lat_deg,lon_deg,h_m,ve_mps,vn_mps,vu_mps,heading_deg,pitch_deg,roll_deg\n");
     for (const auto& n : rows) {
-      std::fprintf(f.get(), "%.4f,%.10f,%.10f,%.4f,%.5f,%.5f,%.5f,%.5f,%.6f,%.6f\n", n.t_s, n.lat_deg, n.lon_deg, n.h_m,
-                   n.ve_mps, n.vn_mps, n.vu_mps, n.heading_deg, n.pitch_deg, n.roll_deg);
+      f.Fixed(n.t_s, 4).Fixed(n.lat_deg, 10).Fixed(n.lon_deg, 10).Fixed(n.h_m, 4).Fixed(n.ve_mps, 5);
+      f.Fixed(n.vn_mps, 5).Fixed(n.vu_mps, 5).Fixed(n.heading_deg, 5).Fixed(n.pitch_deg, 6).Fixed(n.roll_deg, 6).EndRow();
     }
-    return {};
+    return f.Close();
   };
   if (Status st = write_nav("nav.csv", r.nav); !st) return st;
   if (cfg.output_smoothed) {
     if (Status st = write_nav("nav_smoothed.csv", r.nav_smoothed); !st) return st;
   }
   {
-    auto f = open("sensor_estimates.csv");
-    if (!f) return IoError(dir, "cannot write sensor_estimates.csv");
-    std::fputs("time_s,gyro_drift_x_deg_per_h,gyro_drift_y_deg_per_h,gyro_drift_z_deg_per_h,"
-               "gyro_drift_sigma_x_deg_per_h,gyro_drift_sigma_y_deg_per_h,gyro_drift_sigma_z_deg_per_h,"
-               "accel_bias_x_ug,accel_bias_y_ug,accel_bias_z_ug,accel_bias_sigma_x_ug,accel_bias_sigma_y_ug,accel_bias_sigma_z_ug,"
-               "navigation\n",
-               f.get());
+    CsvFile f;
+    if (Status st = f.Open(fs::path(dir) / "sensor_estimates.csv"); !st) return st;
+    f.Text("time_s,gyro_drift_x_deg_per_h,gyro_drift_y_deg_per_h,gyro_drift_z_deg_per_h,"
+           "gyro_drift_sigma_x_deg_per_h,gyro_drift_sigma_y_deg_per_h,gyro_drift_sigma_z_deg_per_h,"
+           "accel_bias_x_ug,accel_bias_y_ug,accel_bias_z_ug,accel_bias_sigma_x_ug,accel_bias_sigma_y_ug,accel_bias_sigma_z_ug,"
+           "navigation\n");
     for (const auto& s : r.sensor_estimates) {
-      std::fprintf(f.get(), "%.3f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d\n", s.t_s,
-                   s.gyro_drift_deg_per_h.x(), s.gyro_drift_deg_per_h.y(), s.gyro_drift_deg_per_h.z(),
-                   s.gyro_drift_sigma_deg_per_h.x(), s.gyro_drift_sigma_deg_per_h.y(), s.gyro_drift_sigma_deg_per_h.z(),
-                   s.accel_bias_ug.x(), s.accel_bias_ug.y(), s.accel_bias_ug.z(), s.accel_bias_sigma_ug.x(),
-                   s.accel_bias_sigma_ug.y(), s.accel_bias_sigma_ug.z(), s.navigation);
+      f.Fixed(s.t_s, 3);
+      for (int k = 0; k < 3; ++k) f.Fixed(s.gyro_drift_deg_per_h[k], 5);
+      for (int k = 0; k < 3; ++k) f.Fixed(s.gyro_drift_sigma_deg_per_h[k], 5);
+      for (int k = 0; k < 3; ++k) f.Fixed(s.accel_bias_ug[k], 3);
+      for (int k = 0; k < 3; ++k) f.Fixed(s.accel_bias_sigma_ug[k], 3);
+      f.Int(s.navigation).EndRow();
     }
+    if (Status st = f.Close(); !st) return st;
   }
   {
-    auto f = open("innovations.csv");
-    if (!f) return IoError(dir, "cannot write innovations.csv");
-    std::fputs("time_s,kind,outcome,nu_e,nu_n,nu_u,z_e,z_n,z_u,d2\n", f.get());
+    CsvFile f;
+    if (Status st = f.Open(fs::path(dir) / "innovations.csv"); !st) return st;
+    f.Text("time_s,kind,outcome,nu_e,nu_n,nu_u,z_e,z_n,z_u,d2\n");
     static const char* kOutcome[] = {"accepted", "inflated", "rejected", "skipped"};
     for (const auto& s : r.innovations) {
-      std::fprintf(f.get(), "%.3f,%s,%s,%.5f,%.5f,%.5f,%.4f,%.4f,%.4f,%.4f\n", s.t_s, s.kind == 0 ? "position" : "velocity",
-                   kOutcome[s.outcome], s.nu.x(), s.nu.y(), s.nu.z(), s.normalized.x(), s.normalized.y(),
-                   s.normalized.z(), s.d2);
+      f.Fixed(s.t_s, 3).Field(s.kind == 0 ? "position" : "velocity").Field(kOutcome[s.outcome]);
+      for (int k = 0; k < 3; ++k) f.Fixed(s.nu[k], 5);
+      for (int k = 0; k < 3; ++k) f.Fixed(s.normalized[k], 4);
+      f.Fixed(s.d2, 4).EndRow();
     }
+    if (Status st = f.Close(); !st) return st;
   }
+  auto open = [&](const char* name) {
+    return std::unique_ptr<std::FILE, int (*)(std::FILE*)>(std::fopen((fs::path(dir) / name).c_str(), "w"), &std::fclose);
+  };
   {
     auto f = open("faults.csv");
     if (!f) return IoError(dir, "cannot write faults.csv");
