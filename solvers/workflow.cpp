@@ -18,6 +18,21 @@ using ident::ObjectiveKind;
 using ident::Parameter;
 using ident::Problem;
 
+// In-motion heading search (replay.hpp heading_search): one search per drive
+// at the start configuration, its choice held for every later replay, so that
+// the objective cannot jump when a parameter step would flip the hypothesis,
+// and the evaluations skip the bank (12 filters over 60 s).
+void HoldHeadingHypothesis(DriveCase* c) {
+  replay::ReplayConfig cfg = c->config;
+  if (!cfg.heading_search || cfg.alignment_method == replay::AlignmentMethod::kStatic ||
+      cfg.forced_heading_hypothesis >= 0) {
+    return;
+  }
+  cfg.record_series = false;
+  auto r = replay::Replay(*c->drive, cfg, nullptr);
+  if (r && r->alignment.heading_search.ran) c->config.forced_heading_hypothesis = r->alignment.heading_search.chosen;
+}
+
 DriveMetrics Score(const DriveCase& c, replay::ReplayConfig cfg, const IdentifyOptions& o) {
   DriveMetrics m;
   m.drive = c.name;
@@ -233,12 +248,15 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
   const auto t0 = std::chrono::steady_clock::now();
   IdentifyResult res;
   std::vector<DriveCase> cases = drives;  // configs move with the stages
+  std::vector<DriveCase> held_out = holdout;
+  for (auto& c : cases) HoldHeadingHypothesis(&c);
+  for (auto& c : held_out) HoldHeadingHypothesis(&c);
   const bool auto_mode = o.solver == "auto";
   if (!auto_mode && o.solver != "ceres" && o.solver.rfind("nlopt:", 0) != 0) {
     return Error{ErrorCode::kBadUsage, "identify", 0, "--solver", "expected auto, ceres or nlopt:ALGORITHM"};
   }
   for (const auto& c : cases) res.before.push_back(Score(c, c.config, o));
-  for (const auto& c : holdout) res.holdout_before.push_back(Score(c, c.config, o));
+  for (const auto& c : held_out) res.holdout_before.push_back(Score(c, c.config, o));
 
   ident::ObjectiveOptions likelihood = o.objective_options;
   likelihood.kind = ObjectiveKind::kInnovationLikelihood;
@@ -525,7 +543,7 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
     res.parameters.push_back(pr);
   }
   for (size_t d = 0; d < drives.size(); ++d) res.after.push_back(Score(drives[d], res.configs[d], o));
-  for (const auto& c : holdout) {
+  for (const auto& c : held_out) {
     replay::ReplayConfig cfg = c.config;
     for (const auto& pr : res.parameters) {
       if (pr.drive >= 0 || !pr.updated) continue;  // per-drive values do not transfer; shared parts do

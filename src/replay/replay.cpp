@@ -561,7 +561,11 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
   auto start_search = [&](TimeNs t_ns, const NavInit& init, const auto& imu_position) -> Status {
     const int n = c.heading_hypotheses;
     const Vec3 axis = init.a.f_n_mps2.normalized();
-    search.emplace(ell, c.wander_azimuth ? ins::NavFrame::WanderAzimuth() : ins::NavFrame::Enu());
+    const bool held = c.forced_heading_hypothesis >= 0;
+    if (held && c.forced_heading_hypothesis >= n) {
+      return BadInput(d.meta.name, 0, "alignment.heading_hypotheses", "held heading hypothesis out of range");
+    }
+    if (!held) search.emplace(ell, c.wander_azimuth ? ins::NavFrame::WanderAzimuth() : ins::NavFrame::Enu());
     search_start = SearchStart{t_ns, gi, init, {}, {}};
     program_outages(t_ns);
     filter::EskfConfig cfg0 = fcfg;
@@ -581,6 +585,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
       search_start.p.push_back(p);
       hs.offset_deg.push_back(std::remainder(EulerFrom_R_n_b(q.toRotationMatrix()).heading_rad - h0, 2.0 * kPi) *
                               kRadToDeg);
+      if (held) continue;
       ins::NavState s0;
       s0.t_ns = t_ns;
       s0.q_n_b = q;
@@ -588,6 +593,22 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
       s0.lat_rad = p.lat_rad, s0.lon_rad = p.lon_rad, s0.h_m = p.h_m;
       const double prior = i == 0 ? c.heading_course_prior : (1.0 - c.heading_course_prior) / (n - 1);
       if (Status s = search->Add(s0, cfg0, filter::SensorErrors{}, prior); !s) return s;
+    }
+    if (held) {  // the choice of an earlier search (identification): no bank, same start
+      hs.held = true;
+      hs.chosen = c.forced_heading_hypothesis;
+      hs.chosen_offset_deg = hs.offset_deg[hs.chosen];
+      NavInit start = init;
+      if (hs.chosen != 0) {
+        start.a.q_n_b = search_start.q_n_b[hs.chosen];
+        start.p = search_start.p[hs.chosen];
+        start.a.att_sigma_rad.z() = kPi / n;
+      }
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "; heading hypothesis %d of %d held (%+.1f deg from the course)", hs.chosen, n,
+                    hs.chosen_offset_deg);
+      out->alignment.method_reason += buf;
+      return start_navigation(t_ns, start);
     }
     search_buf.clear();
     search_buf.reserve(static_cast<size_t>(c.heading_search_s * std::max(1.0, pp->rates().nav_rate_hz)) + 16);

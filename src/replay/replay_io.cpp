@@ -374,7 +374,7 @@ Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const 
                     {"navigation_start_s", r.alignment.navigation_start_s}};
   if (r.alignment.heading_search.ran) {
     const auto& h = r.alignment.heading_search;
-    s["alignment"]["heading_search"] = {{"window_s", h.window_s}, {"fixes", h.fixes}, {"chosen", h.chosen},
+    s["alignment"]["heading_search"] = {{"held", h.held}, {"window_s", h.window_s}, {"fixes", h.fixes}, {"chosen", h.chosen},
                                         {"chosen_offset_deg", h.chosen_offset_deg}, {"offset_deg", h.offset_deg},
                                         {"posterior", h.posterior}};
   }

@@ -217,6 +217,37 @@ TEST_P(AlignHeadingSearch, PicksTheRightHypothesisAndConverges) {
 
 INSTANTIATE_TEST_SUITE_P(MountYaw, AlignHeadingSearch, ::testing::Values(90.0, 180.0, -135.0));
 
+// Identification holds the search's choice (forced_heading_hypothesis): the
+// replay must then be the very same as the search that made it, bit for bit,
+// without running the bank.
+TEST(AlignHeadingSearch, HeldHypothesisReplaysExactlyAsTheSearchThatChoseIt) {
+  const sim::SimulationResult s = MemsCarMountedAt(90.0);
+  ReplayConfig c = MemsConfig();
+  c.alignment_method = AlignmentMethod::kInMotion;
+  c.coarse_start_s = 30.0;
+  c.nav_output_rate_hz = 0;
+  c.outages = {{120.0, 20.0}};
+  auto searched = Replay(s.drive, c);
+  ASSERT_TRUE(searched.ok()) << searched.error().ToString();
+  ASSERT_TRUE(searched->alignment.heading_search.ran);
+  c.forced_heading_hypothesis = searched->alignment.heading_search.chosen;
+  auto held = Replay(s.drive, c);
+  ASSERT_TRUE(held.ok()) << held.error().ToString();
+  EXPECT_TRUE(held->alignment.heading_search.held);
+  EXPECT_TRUE(held->alignment.heading_search.posterior.empty());
+  EXPECT_EQ(held->alignment.heading_search.chosen, searched->alignment.heading_search.chosen);
+  EXPECT_EQ(held->innovation_objective, searched->innovation_objective);
+  ASSERT_EQ(held->nav.size(), searched->nav.size());
+  for (size_t k = 0; k < held->nav.size(); ++k) {
+    ASSERT_EQ(held->nav[k].lat_deg, searched->nav[k].lat_deg) << k;
+    ASSERT_EQ(held->nav[k].heading_deg, searched->nav[k].heading_deg) << k;
+  }
+  ASSERT_EQ(held->outages.size(), 1u);
+  EXPECT_EQ(held->outages[0].end_circular_error_m, searched->outages[0].end_circular_error_m);
+  c.forced_heading_hypothesis = 12;  // out of range
+  EXPECT_FALSE(Replay(s.drive, c).ok());
+}
+
 // Without the search the 90-deg case is outside the small-angle error model:
 // the heading does not come back (this is what the search is for).
 TEST(AlignHeadingSearch, WithoutItA90DegreeCourseErrorDoesNotConverge) {

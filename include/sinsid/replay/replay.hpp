@@ -77,6 +77,11 @@ struct ReplayConfig {
   int heading_hypotheses = 12;
   double heading_search_s = 60.0;
   double heading_course_prior = 0.5;
+  /// Held heading hypothesis (not JSON; -1: search): navigation starts from
+  /// hypothesis i without running the bank, exactly as a search that chose i.
+  /// The identification searches once at the start configuration and holds
+  /// the choice, so that no evaluation's objective jumps with it.
+  int forced_heading_hypothesis = -1;
   /// Auto: gyrocompass only when its heading sigma, sqrt(sigma_drift^2 +
   /// ARW^2 / T_fine) / (Omega_ie cos lat), is below this; and only at rest.
   double auto_max_gyrocompass_heading_sigma_rad = 3.0 * kDegToRad;
@@ -186,6 +191,7 @@ struct AlignmentResult {
   /// In-motion heading search (ReplayConfig::heading_search), when it ran.
   struct HeadingSearch {
     bool ran = false;
+    bool held = false;                   ///< forced_heading_hypothesis: no bank ran
     double window_s = 0;                 ///< GNSS time the bank used
     int fixes = 0;                       ///< GNSS epochs it weighed
     int chosen = 0;                      ///< hypothesis navigation started from
