@@ -48,6 +48,31 @@ Expected<std::string> PresetNamedByDrives(const std::vector<const io::DriveMetad
   return name;
 }
 
+Status ResolveConfigPreset(const std::string& option, const std::string& config_path,
+                           const std::vector<const io::DriveMetadata*>& drives, nlohmann::json* j, std::string* note) {
+  if (!j->is_object()) return BadInput(config_path, 0, "", "config must be a JSON object");
+  if (!option.empty()) {
+    if (j->contains("preset") && (*j)["preset"] != option) {
+      return Error{ErrorCode::kBadUsage, config_path, 0, "preset",
+                   "config says preset " + (*j)["preset"].dump() + ", --preset says \"" + option + "\""};
+    }
+    (*j)["preset"] = option;
+  }
+  auto named = PresetNamedByDrives(drives);
+  if (!named) return named.error();
+  if (named->empty()) return {};
+  std::string n;
+  if (!j->contains("preset")) {
+    (*j)["preset"] = *named;
+    n = "preset " + *named + " (named by the drive's import mapping)";
+  } else if ((*j)["preset"] != *named) {
+    n = "preset " + (*j)["preset"].get<std::string>() + " (the config or --preset; the drive's import mapping names " +
+        *named + ")";
+  }
+  if (note != nullptr) *note = n;
+  return {};
+}
+
 void ApplyImuPreset(const ImuPreset& p, ReplayConfig* c) {
   c->preset = p.name;
   auto& f = c->filter;

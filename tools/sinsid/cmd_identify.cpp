@@ -9,12 +9,11 @@
 #include <iostream>
 
 #include "commands.hpp"
-#include "reference_loader.hpp"
 #include "report_cli.hpp"
 #include "sinsid/core/hash.hpp"
 #include "sinsid/ident/parameters.hpp"
 #include "sinsid/io/drive_file.hpp"
-#include "sinsid/solvers/workflow.hpp"
+#include "sinsid/solvers/identify_job.hpp"
 
 #ifndef SINSID_GIT_HASH
 #define SINSID_GIT_HASH "unknown"
@@ -29,14 +28,6 @@ std::atomic<bool> g_stop{false};
 extern "C" void OnSigint(int) {
   g_stop.store(true);
   std::signal(SIGINT, SIG_DFL);
-}
-
-Expected<nlohmann::json> ReadJson(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) return IoError(path, "cannot open");
-  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
-  if (j.is_discarded()) return BadInput(path, 0, "", "not valid JSON");
-  return j;
 }
 
 std::string UtcNow() {
@@ -105,112 +96,37 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
         }
         return 0;
       }
-      if (a->drives.empty()) return Fail(Error{ErrorCode::kBadUsage, "identify", 0, "DRIVE", "at least one drive is required"});
-      if (a->out.empty()) return Fail(Error{ErrorCode::kBadUsage, "identify", 0, "--output", "output folder is required"});
       if (a->report) {
         if (Status s = CheckRunReportWritable(a->out, a->force); !s) return Fail(s.error());
       }
-      if (!a->truths.empty() && a->truths.size() != a->drives.size()) {
-        return Fail(Error{ErrorCode::kBadUsage, "identify", 0, "--truth", "give one truth file per DRIVE, in order"});
-      }
-      const std::string started = UtcNow();
-      replay::ReplayConfig cfg;
-      solvers::OutputContext ctx;
-      ctx.tool_version = SINSID_VERSION;
-      ctx.git_hash = SINSID_GIT_HASH;
-      ctx.started_utc = started;
-      // Load drives (zero-copy) first: their import mappings may name the
-      // preset. They outlive the problem.
-      std::vector<io::Drive> loaded;
-      std::vector<std::pair<std::string, std::string>> drive_inputs;
-      loaded.reserve(a->drives.size() + a->holdout.size());
-      for (size_t i = 0; i < a->drives.size() + a->holdout.size(); ++i) {
-        const bool held = i >= a->drives.size();
-        const std::string& path = held ? a->holdout[i - a->drives.size()] : a->drives[i];
-        auto d = io::ReadDriveFile(path);
-        if (!d) return Fail(d.error());
-        loaded.push_back(std::move(*d));
-        auto sha = Sha256File(path);
-        if (!sha) return Fail(sha.error());
-        drive_inputs.emplace_back(path, *sha);
-      }
-      nlohmann::json cj = nlohmann::json::object();
-      if (!a->config.empty()) {
-        auto j = ReadJson(a->config);
-        if (!j) return Fail(j.error());
-        cj = *j;
-      }
-      if (Status s = MergePresetOption(a->preset, a->config, &cj); !s) return Fail(s.error());
-      if (!cj.is_object()) return Fail(BadInput(a->config, 0, "", "config must be a JSON object"));
-      {
-        std::vector<const io::DriveMetadata*> metas;
-        for (const auto& d : loaded) metas.push_back(&d.meta);
-        if (Status s = MergeDrivePreset(metas, &cj); !s) return Fail(s.error());
-      }
-      if (!cj.empty()) {
-        auto c = replay::ReplayConfigFromJson(cj, a->config.empty() ? "--preset" : a->config);
-        if (!c) return Fail(c.error());
-        cfg = *c;
-      }
-      ctx.config_sha256 = Sha256Hex(replay::ToJson(cfg).dump());
-      auto names = ident::ExpandParameterList(a->params);
-      if (!names) return Fail(names.error());
-      auto params = ident::BindParameters(*names, cfg);
-      if (!params) return Fail(params.error());
-      for (const std::string* f : {&a->priors, &a->param_config}) {
-        if (f->empty()) continue;
-        auto j = ReadJson(*f);
-        if (!j) return Fail(j.error());
-        if (Status s = ident::ApplyParameterOverrides(*j, *f, &*params); !s) return Fail(s.error());
-        auto sha = Sha256File(*f);
-        if (sha) ctx.inputs.emplace_back(*f, *sha);
-      }
-      ctx.inputs.insert(ctx.inputs.end(), drive_inputs.begin(), drive_inputs.end());
-      std::vector<replay::ReferenceTrajectory> refs(a->truths.size());
-      std::vector<ident::DriveCase> cases, holdout;
-      for (size_t i = 0; i < a->truths.size(); ++i) {
-        auto r = LoadReference(a->truths[i]);
-        if (!r) return Fail(r.error());
-        refs[i] = std::move(*r);
-      }
-      for (size_t i = 0; i < loaded.size(); ++i) {
-        const bool held = i >= a->drives.size();
-        ident::DriveCase c;
-        c.name = held ? a->holdout[i - a->drives.size()] : a->drives[i];
-        c.drive = &loaded[i];
-        c.config = cfg;
-        c.reference = (!held && i < refs.size()) ? &refs[i] : nullptr;
-        (held ? holdout : cases).push_back(std::move(c));
-      }
-      solvers::IdentifyOptions o;
-      o.solver = a->solver;
-      auto kind = ident::ObjectiveKindFromString(a->objective);
-      if (!kind) return Fail(kind.error());
-      o.objective = *kind;
-      o.max_rounds = a->max_rounds;
-      o.min_information_gain = a->min_gain;
-      o.objective_options.threads = std::max(1, a->threads);
-      o.ceres.max_iterations = a->max_iterations;
-      o.ceres.max_time_s = a->max_time_s;
-      o.ceres.loss = a->loss;
-      o.nlopt.max_evaluations = a->max_evals;
-      o.nlopt.max_time_s = a->max_time_s;
-      o.nlopt.starts = a->starts;
-      o.nlopt.max_restarts = a->restarts;
-      o.stop = &g_stop;
+      solvers::IdentifyRequest q;
+      q.drives = a->drives, q.holdout = a->holdout, q.truth = a->truths;
+      q.config = a->config, q.preset = a->preset, q.params = a->params;
+      q.priors = a->priors, q.param_config = a->param_config;
+      q.solver = a->solver, q.objective = a->objective, q.loss = a->loss;
+      q.max_rounds = a->max_rounds, q.max_iterations = a->max_iterations, q.max_evals = a->max_evals;
+      q.threads = a->threads, q.starts = a->starts, q.restarts = a->restarts;
+      q.max_time_s = a->max_time_s, q.min_gain = a->min_gain;
+      q.output = a->out, q.force = a->force;
+      solvers::IdentifyJobHooks h;
+      h.tool_version = SINSID_VERSION;
+      h.git_hash = SINSID_GIT_HASH;
+      h.started_utc = UtcNow();
+      h.stop = &g_stop;
+      h.note = [](const std::string& n) { std::cerr << n << "\n"; };
       const auto t0 = std::chrono::steady_clock::now();
       if (!a->quiet) {
-        o.progress = [t0](const std::string& stage, const solvers::TraceEntry& t) {
+        h.progress = [t0](const std::string& stage, const solvers::TraceEntry& t) {
           const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
           std::fprintf(stderr, "identify %-20s it %4d  objective %.6g  best %.6g  evals %5lld  %7.1f s\n", stage.c_str(),
                        t.iteration, t.objective, t.best, static_cast<long long>(t.evaluations), el);
         };
       }
       std::signal(SIGINT, OnSigint);
-      auto r = solvers::Identify(cases, holdout, *params, o);
+      auto job = solvers::RunIdentifyJob(q, h);
       std::signal(SIGINT, SIG_DFL);
-      if (!r) return Fail(r.error());
-      if (Status s = solvers::WriteIdentifyOutputs(*r, o, ctx, a->out, a->force); !s) return Fail(s.error());
+      if (!job) return Fail(job.error());
+      const solvers::IdentifyResult* r = &job->result;
       int updated = 0;
       for (const auto& p : r->parameters) updated += p.updated ? 1 : 0;
       std::fprintf(stderr, "identify: %d of %zu parameters updated, %lld replays, %.1f s%s -> %s\n", updated,

@@ -8,7 +8,7 @@
 #include <iostream>
 
 #include "commands.hpp"
-#include "reference_loader.hpp"
+#include "sinsid/replay/reference_loader.hpp"
 #include "report_cli.hpp"
 #include "sinsid/io/drive_file.hpp"
 #include "sinsid/replay/reference.hpp"
@@ -71,9 +71,7 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
         j = nlohmann::json::parse(in, nullptr, false);
         if (j.is_discarded()) return Fail(BadInput(a->config, 0, "", "not valid JSON"));
       }
-      if (Status s = MergePresetOption(a->preset, a->config, &j); !s) return Fail(s.error());
-      if (!j.is_object()) return Fail(BadInput(a->config, 0, "", "config must be a JSON object"));
-      if (Status s = MergeDrivePreset({&d->meta}, &j); !s) return Fail(s.error());
+      if (Status s = ResolvePresetCli(a->preset, a->config, {&d->meta}, &j); !s) return Fail(s.error());
       if (!j.empty()) {
         // A calibration.json written by `sinsid identify` wraps the config.
         auto c = replay::ReplayConfigFromJson(j, a->config.empty() ? "--preset" : a->config);
@@ -96,7 +94,7 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
       replay::ReferenceTrajectory ref;
       sim::Truth sim_truth;  // kept for the report curves (simulator truth files only)
       if (!a->truth.empty()) {
-        auto t = LoadReference(a->truth, a->report ? &sim_truth : nullptr);
+        auto t = replay::LoadReference(a->truth, a->report ? &sim_truth : nullptr);
         if (!t) return Fail(t.error());
         ref = std::move(*t);
       }

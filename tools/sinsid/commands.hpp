@@ -36,33 +36,12 @@ inline Status WriteText(const std::filesystem::path& p, const std::string& text,
   return {};
 }
 
-/// --preset NAME into a replay config object: sets "preset"; a config that
-/// names a different preset is an error (which one would be meant?).
-inline Status MergePresetOption(const std::string& preset, const std::string& config_path, nlohmann::json* j) {
-  if (preset.empty()) return {};
-  if (!j->is_object()) return BadInput(config_path, 0, "", "config must be a JSON object");
-  if (j->contains("preset") && (*j)["preset"] != preset) {
-    return Error{ErrorCode::kBadUsage, config_path, 0, "preset",
-                 "config says preset " + (*j)["preset"].dump() + ", --preset says \"" + preset + "\""};
-  }
-  (*j)["preset"] = preset;
-  return {};
-}
-
-/// After MergePresetOption: a config that names no preset takes the one the
-/// drives' import mappings name (replay::PresetNamedByDrives), said on stderr;
-/// one that names another keeps its own, also said.
-inline Status MergeDrivePreset(const std::vector<const io::DriveMetadata*>& drives, nlohmann::json* j) {
-  auto named = replay::PresetNamedByDrives(drives);
-  if (!named) return named.error();
-  if (named->empty()) return {};
-  if (!j->contains("preset")) {
-    (*j)["preset"] = *named;
-    std::cerr << "preset " << *named << " (named by the drive's import mapping)\n";
-  } else if ((*j)["preset"] != *named) {
-    std::cerr << "preset " << (*j)["preset"].get<std::string>() << " (the config or --preset; the drive's import mapping names "
-              << *named << ")\n";
-  }
+/// replay::ResolveConfigPreset, its note on stderr.
+inline Status ResolvePresetCli(const std::string& preset, const std::string& config_path,
+                               const std::vector<const io::DriveMetadata*>& drives, nlohmann::json* j) {
+  std::string note;
+  if (Status s = replay::ResolveConfigPreset(preset, config_path, drives, j, &note); !s) return s;
+  if (!note.empty()) std::cerr << note << "\n";
   return {};
 }
 

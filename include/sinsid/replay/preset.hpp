@@ -8,6 +8,8 @@
 #include <string_view>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "sinsid/replay/replay.hpp"
 
 namespace sinsid::replay {
@@ -40,5 +42,13 @@ void ApplyImuPreset(const ImuPreset& p, ReplayConfig* c);
 /// for a config that names none; "" when no drive names one. Errors: an
 /// unknown name, or drives that name different presets.
 Expected<std::string> PresetNamedByDrives(const std::vector<const io::DriveMetadata*>& drives);
+
+/// The preset of a replay config object (JSON) from, in order: its own
+/// "preset" key, `option` (--preset; naming a different one than the config
+/// is an error: which one would be meant?), the drives' import mappings.
+/// *note (if given) says when the drives' preset was taken or overridden.
+Status ResolveConfigPreset(const std::string& option, const std::string& config_path,
+                           const std::vector<const io::DriveMetadata*>& drives, nlohmann::json* config,
+                           std::string* note = nullptr);
 
 }  // namespace sinsid::replay

@@ -1,6 +1,7 @@
 #pragma once
 // --truth of `replay` and `identify`: a reference trajectory from our
-// simulator's truth file, or from a gnss-ins-sim output folder.
+// simulator's truth file, or from a gnss-ins-sim output folder. Header-only;
+// a target that uses it links sinsid_sim (sim::ReadTruth).
 #include <algorithm>
 #include <filesystem>
 #include <string>
@@ -8,11 +9,11 @@
 #include "sinsid/replay/reference.hpp"
 #include "sinsid/sim/simulator.hpp"
 
-namespace sinsid::cli {
+namespace sinsid::replay {
 
 /// Reference for the scores from a simulator truth already read.
-inline replay::ReferenceTrajectory ReferenceFromTruth(const sim::Truth& t) {
-  replay::ReferenceTrajectory ref;
+inline ReferenceTrajectory ReferenceFromTruth(const sim::Truth& t) {
+  ReferenceTrajectory ref;
   // Every k-th record, >= 50 Hz (the replay interpolates linearly between them).
   const size_t k = std::max<size_t>(1, static_cast<size_t>(t.rate_hz / 100.0));
   for (size_t i = 0; i < t.records.size(); i += k) {
@@ -28,14 +29,14 @@ inline replay::ReferenceTrajectory ReferenceFromTruth(const sim::Truth& t) {
 /// `path`: a gnss-ins-sim folder, or a simulator truth file; for the latter
 /// the truth itself is kept in *truth (if not null) for the report curves,
 /// so the file is read once.
-inline Expected<replay::ReferenceTrajectory> LoadReference(const std::string& path, sim::Truth* truth = nullptr) {
+inline Expected<ReferenceTrajectory> LoadReference(const std::string& path, sim::Truth* truth = nullptr) {
   std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) return replay::LoadGnssInsSimTruth(path);
+  if (std::filesystem::is_directory(path, ec)) return LoadGnssInsSimTruth(path);
   auto t = sim::ReadTruth(path);
   if (!t) return t.error();
-  replay::ReferenceTrajectory ref = ReferenceFromTruth(*t);
+  ReferenceTrajectory ref = ReferenceFromTruth(*t);
   if (truth != nullptr) *truth = std::move(*t);
   return ref;
 }
 
-}  // namespace sinsid::cli
+}  // namespace sinsid::replay
