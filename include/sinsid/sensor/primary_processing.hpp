@@ -284,56 +284,24 @@ struct RawSampleDiagnostic {
 };
 
 namespace internal {
-/// State of the robust filter and the smoother of the six channels as a
-/// struct of arrays (PP §9): the fast path of Push() updates all channels
-/// together (Eigen::Array<double, 6, 1> maps on the 16-byte aligned arrays).
-/// Fields a fault sets (open_*, outlier_run) and the stuck-run start/snapshot
-/// after an all-channel restart are brought up to date lazily (PP §9).
-struct FilterBank {
-  template <class T>
-  using A6 = std::array<T, kNumChannels>;
-  alignas(16) A6<double> level{}, slope{};       // predictor (PP eq. 3.1)
-  alignas(16) A6<double> var{}, inv_scale{};     // robust residual variance and 1/scale (PP eq. 3.2)
-  alignas(16) A6<double> cusum_pos{}, cusum_neg{};
-  alignas(16) A6<int64_t> cusum_pos_start{}, cusum_neg_start{};  // onset estimates (last zero)
-  alignas(16) A6<TimeNs> cusum_pos_t_ns{}, cusum_neg_t_ns{};
-  alignas(16) A6<double> snap_level{}, snap_slope{}, snap_var{};  // predictor at the start of a constant run
-  alignas(16) A6<double> stuck_ref{};
-  alignas(16) A6<TimeNs> stuck_start_t_ns{};
-  alignas(16) A6<int64_t> stuck_start_index{}, stuck_run{};
-  alignas(16) A6<int64_t> stuck_need{};  // run length at which the stuck test is next evaluated / declared
-  alignas(16) A6<double> quantum{};      // confirmed quantum (recorded units), inf none (PP §5.6)
-  alignas(16) A6<double> q_search{};     // steps below this are quantum candidates (quantum; 0: search over)
-  alignas(16) A6<double> q_cand{};       // current candidate step and its consecutive confirmations
-  alignas(16) A6<int32_t> q_cand_n{}, q_misses{};
-  alignas(16) A6<int64_t> step_event{}, step_until{};  // last step episode (log index, -1 none) and its merge limit (sample index)
-  alignas(16) A6<double> var_floor{};    // max(noise floor^2, (quantum in rate units)^2 / 12)
-  // EWMA (weight w) of (ended run length - 1) and 1 - EWMA of 1 (bias
-  // correction): mean run length = 1 + run_excess / (1 - run_deficit). A run
-  // of one sample only scales both by (1 - w).
-  alignas(16) A6<double> run_excess{}, run_deficit{};
-  A6<bool> stuck_evaluated{};            // the plausibility of the current run has been evaluated
-  alignas(16) A6<int64_t> n_accepted{};  // counted until the fast path takes over (only compared with thresholds below that)
-  alignas(16) A6<double> last_good{};
-  alignas(16) A6<double> s1{}, s2{};  // smoother states
-  alignas(16) A6<int64_t> open_event{};  // index into the log of the open episode, -1 none / not stored
-  alignas(16) A6<int64_t> gof_start_index{};
-  alignas(16) A6<TimeNs> gof_start_t_ns{};
-  alignas(16) A6<int32_t> outlier_run{};
-  // Sum of (u - replacement) over the open spike episode: returned with the
-  // sample that turns the episode into a step, so the integral is kept (PP §5.5).
-  alignas(16) A6<double> withheld{};
-  alignas(16) A6<uint32_t> gof_n{};
-  A6<int8_t> open_type{};  // FaultType of the open episode, -1 none
-  A6<bool> smoother_init{}, init{};
-  A6<std::array<uint32_t, kMaxGofBins>> gof_counts{};
-};
-/// Calibration + mounting of one triad, evaluated at the cached temperatures.
-struct TriadCompensation {
-  Mat3 A = Mat3::Identity();  // R_b_s * K(T)^-1
-  Vec3 b = Vec3::Zero();      // b(T) in rate units (sensor frame)
-  std::array<double, 3> T_degC{};
-  bool valid = false;
+struct PrimaryState;  // src/sensor/pp/state.hpp: parameters and state of every stage
+/// Owning pointer to the stage state with value semantics (a copy is a deep
+/// copy), so that PrimaryProcessor keeps its implicit copy and move. The
+/// state lives with its stage in src/sensor/pp/ (PP §9); it is allocated
+/// once at construction, never in Push().
+class PrimaryStatePtr {
+ public:
+  PrimaryStatePtr();
+  ~PrimaryStatePtr();
+  PrimaryStatePtr(const PrimaryStatePtr& o);
+  PrimaryStatePtr(PrimaryStatePtr&& o) noexcept : p_(o.p_) { o.p_ = nullptr; }
+  PrimaryStatePtr& operator=(const PrimaryStatePtr& o);
+  PrimaryStatePtr& operator=(PrimaryStatePtr&& o) noexcept;
+  PrimaryState* operator->() const { return p_; }
+  PrimaryState& operator*() const { return *p_; }
+
+ private:
+  PrimaryState* p_ = nullptr;
 };
 }  // namespace internal
 
@@ -363,116 +331,47 @@ class PrimaryProcessor {
   /// Returns an error when temperature/status sizes do not match the records.
   Status ProcessSeries(const io::ImuSeries& series, std::vector<NavIncrement>* out);
 
-  [[nodiscard]] const std::vector<FaultEvent>& fault_log() const { return log_; }
-  [[nodiscard]] const FaultCounts& fault_counts() const { return counts_; }
+  [[nodiscard]] const std::vector<FaultEvent>& fault_log() const;
+  [[nodiscard]] const FaultCounts& fault_counts() const;
   [[nodiscard]] const RawSampleDiagnostic& last_sample() const { return diag_; }
   [[nodiscard]] const PrimaryProcessingConfig& config() const { return cfg_; }
   [[nodiscard]] int decimation_factor() const { return rates_.decimation; }
   [[nodiscard]] const ImuRateResolution& rates() const { return rates_; }
   /// chi-square(1) threshold on z^2 of the spike test, and the GoF thresholds.
-  [[nodiscard]] double spike_threshold_z2() const { return spike_z2_; }
-  [[nodiscard]] double gof_chi2_threshold() const { return gof_chi2_thr_; }
-  [[nodiscard]] double gof_omega2_threshold() const { return gof_omega2_thr_; }
+  [[nodiscard]] double spike_threshold_z2() const;
+  [[nodiscard]] double gof_chi2_threshold() const;
+  [[nodiscard]] double gof_omega2_threshold() const;
 
  private:
+  // The stages are in src/sensor/pp/, one file each (predictor, spike, stuck,
+  // quantum, step, goodness_of_fit, saturation, dropout, fault_log,
+  // smoothing, compensation, decimation); this class runs them in the order
+  // of PP §1 (src/sensor/primary_processing.cpp).
   PrimaryProcessor() = default;
   void Init();
-  void UpdateCompensation(int triad, const float* T_degC, bool force);
-  void UpdateCompensationLanes();
   double FilterChannel(int c, double y, double u, bool invalid, bool gap, TimeNs t_ns,
                        int64_t index, double* predicted, int8_t* fault);
   bool FilterFast(const double* y, const double* u, TimeNs t_ns, int64_t index);
   bool FilterOffFast(const double* u);
   void UpdateFastReady();
-  void UpdateGofSchedule();
-  void MaterializeStuckRestart();
-  int64_t StuckRunNeeded(int c) const;
-  /// (1 - w) x of the run statistics, flushed to 0 below 1e-200: a run of
-  /// one-sample runs (continuous data) would otherwise decay them into
-  /// subnormal numbers, whose arithmetic is ~100 times slower.
-  [[nodiscard]] double DecayRunStat(double x) const {
-    const double y = (1.0 - run_w_) * x;
-    return y > 1e-200 ? y : 0.0;
-  }
-  void EndRun(size_t c, int64_t length);
-  void QuantumStep(size_t c, double step);
-  bool ContinueStep(size_t c, int64_t index);
-  double Smooth(int c, double x);
-  void SmoothAll(const double* x, double* out);
-  void OpenEpisode(int c, FaultType type, FaultAction action, TimeNs t_ns, int64_t index,
-                   int64_t duration, double statistic, double threshold);
-  int64_t LogEvent(const FaultEvent& e);
-  FaultAction ActionOf(Counteraction a) const;
-  void EmitInterval(TimeNs t_ns, NavIncrement* out);
 
   PrimaryProcessingConfig cfg_;
   ImuStreamInfo stream_;
   ImuCalibration calibration_;
-  Mat3 R_b_s_ = Mat3::Identity();
-
-  // Constants derived at construction.
   ImuRateResolution rates_;
-  TimeNs nominal_dt_ns_ = 0;
-  TimeNs gap_threshold_ns_ = 0;
-  double spike_z2_ = 0.0;
-  double lambda_scale_ = 0.0;      // EWMA weight of the noise scale
-  double clip2_ = 9.0;             // clip^2
-  double inv_kappa_ = 1.0;         // Gaussian consistency of the clipped variance
-  double gof_chi2_thr_ = 0.0, gof_omega2_thr_ = 0.0;
-  double smooth_k1_ = 0.0, smooth_k2_ = 0.0;  // steady-state gains
-  alignas(16) std::array<double, kNumChannels> stuck_tol_{};   // in recorded units
-  alignas(16) std::array<double, kNumChannels> sat_limit_{};   // rate units; inf when off
-  alignas(16) std::array<double, kNumChannels> sat_below_{};   // largest double below sat_limit_
-  alignas(16) std::array<double, kNumChannels> var_floor_{};
-  NormalBinning binning_;
-  // Fast path (PP §9): thresholds with disabled detectors mapped to never-firing values.
-  int64_t fast_min_accepted_ = 0;  // warm and past the running-mean start of the noise scale
-  int64_t stuck_min_run_ = 0;      // stuck.min_samples, or INT64_MAX when off
-  double stuck_log_pfa_ = 0.0;     // ln(stuck.false_alarm_probability)
-  double run_w_ = 0.0;             // EWMA weight of the run-length mean, 1 / run_length_window_runs
-  bool quantum_search_ = true;     // some channel still looks for its quantum (f_.q_search > 0)
-  int64_t step_merge_samples_ = 0; // step.merge_window_s at the nominal rate
-  alignas(16) std::array<double, kNumChannels> u_nominal_{};  // u = y * u_nominal_ at the nominal rate
-  double spike_z2_fast_ = 0.0;     // spike_z2_, or inf when off
-  double cusum_h_fast_ = 0.0;      // step.cusum_threshold_sigma, or inf when off
-  uint32_t gof_window_fast_ = 0;   // gof.window_samples, or UINT32_MAX when off
-  TimeNs inv_dt_ns_ = 0;           // dt_ns of the cached 1/dt
-  double inv_dt_ = 0.0;
-  TimeNs u_scale_dt_ns_ = 0;       // dt_ns of u_scale_
-  alignas(16) std::array<double, kNumChannels> u_scale_{};  // u = y * u_scale_: 1/dt for increments, else 1
 
-  // State.
-  internal::FilterBank f_{};
-  std::array<internal::TriadCompensation, 2> comp_{};
-  alignas(16) std::array<double, kNumChannels> T_eval_degC_{};  // comp_[0].T_degC, comp_[1].T_degC
-  bool fast_ready_ = false;     // every channel initialized (and past fast_min_accepted_ with the filter on)
-  bool smoother_ready_ = false; // every smoother initialized
-  int64_t gof_countdown_ = 0;   // fast-path samples before some channel completes a GoF window
-  bool gof_window_start_ = true;  // some channel starts a GoF window on its next accepted sample
-  bool fast_clean_ = false;       // diag_.fault, outlier_run, open_type/event hold their no-fault values
-  bool stuck_restart_lazy_ = false;  // see MaterializeStuckRestart()
-  int64_t stuck_restart_index_ = 0;
-  TimeNs stuck_restart_t_ns_ = 0;
+  // Per-sample bookkeeping of Push().
+  bool fast_ready_ = false;   // every channel initialized (and past the predictor's fast_min_accepted with the filter on)
+  bool fast_clean_ = false;   // diag_.fault, outlier_run, open_type/event hold their no-fault values
   bool has_prev_ = false;
   TimeNs t_prev_ns_ = 0;
-  TimeNs interval_start_ns_ = 0;
   int64_t sample_index_ = 0;
-  // Calibration and decimation state with the two triads side by side: per
-  // axis i an Eigen::Array2d (gyro, accel), one SSE2 packet (PP §9).
-  using Lanes = Eigen::Array2d;
-  std::array<std::array<Lanes, 3>, 3> A_lanes_;  // (A_gyro(i, j), A_accel(i, j)), PP eq. (2.2)
-  std::array<Lanes, 3> b_lanes_;                 // (b_gyro(i), b_accel(i))
-  std::array<Lanes, 3> rate_prev_;               // (omega_b, f_b) of the previous record
-  // Decimation accumulators (PP §6).
-  std::array<Lanes, 3> sum_;                     // (alpha, v): plain sums
-  std::array<Lanes, 3> d_prev_;                  // (dalpha, dv) of the previous sub-interval
-  Vec3 beta_ = Vec3::Zero(), scul_ = Vec3::Zero();
-  uint32_t n_in_interval_ = 0, faulty_in_interval_ = 0;
-  uint8_t mask_in_interval_ = 0;
-  bool gap_in_interval_ = false;
+  TimeNs inv_dt_ns_ = 0;      // dt_ns of the cached 1/dt
+  double inv_dt_ = 0.0;
+  TimeNs u_scale_dt_ns_ = 0;  // dt_ns of u_scale_
+  alignas(16) std::array<double, kNumChannels> u_scale_{};  // u = y * u_scale_: 1/dt for increments, else 1
 
-  std::vector<FaultEvent> log_;
-  FaultCounts counts_;
+  internal::PrimaryStatePtr s_;  // parameters and state of the stages
   RawSampleDiagnostic diag_;
 };
 
