@@ -125,17 +125,10 @@ TEST(AlignInMotion, MemsCarAlreadyDrivingAlignsFromTheGnssCourse) {
   EXPECT_EQ(st.divergence_resets, 0);
 }
 
-// The course can be far off the heading: an IMU mounted 25 deg off the
-// vehicle's axis (a crab angle, an unknown mounting yaw) sees the velocity
-// 25 deg off its x axis. Stated as a 30-deg sideslip sigma, the heading must
-// converge from the GNSS velocity updates to the IMU's own heading (vehicle
-// heading + 25 deg): the first-order error model carries that through the
-// turns without rejecting the updates that correct it.
-TEST(AlignInMotion, WideInitialHeadingErrorConverges) {
+// The MEMS car with its IMU yawed by mount_deg about body z that the drive
+// does not declare (vehicle-frame vectors in the IMU frame: Rz(-mount)).
+sim::SimulationResult MemsCarMountedAt(double mount_deg) {
   sim::SimulationResult s = MemsCar();
-  const ReferenceTrajectory ref = test::Reference(s.truth);
-  const double mount_deg = 25.0;
-  // Vehicle-frame vectors in the IMU frame (FRD, yawed +25 deg): Rz(-25 deg).
   const Mat3 R_imu_veh = Eigen::AngleAxisd(-mount_deg * kDegToRad, Vec3::UnitZ()).toRotationMatrix();
   for (auto& rec : s.drive.imu.records) {
     const Vec3 w = R_imu_veh * Vec3(rec.gyro[0], rec.gyro[1], rec.gyro[2]);
@@ -143,6 +136,19 @@ TEST(AlignInMotion, WideInitialHeadingErrorConverges) {
     for (int k = 0; k < 3; ++k) rec.gyro[k] = w[k], rec.accel[k] = f[k];
   }
   s.drive.meta.lever_arm_b_m = R_imu_veh * s.drive.meta.lever_arm_b_m;
+  return s;
+}
+
+// The course can be far off the heading: an IMU mounted 25 deg off the
+// vehicle's axis (a crab angle, an unknown mounting yaw) sees the velocity
+// 25 deg off its x axis. Stated as a 30-deg sideslip sigma, the heading must
+// converge from the GNSS velocity updates to the IMU's own heading (vehicle
+// heading + 25 deg): the first-order error model carries that through the
+// turns without rejecting the updates that correct it.
+TEST(AlignInMotion, WideInitialHeadingErrorConverges) {
+  const double mount_deg = 25.0;
+  const sim::SimulationResult s = MemsCarMountedAt(mount_deg);
+  const ReferenceTrajectory ref = test::Reference(s.truth);
   ReplayConfig c = MemsConfig();
   c.alignment_method = AlignmentMethod::kInMotion;
   c.coarse_start_s = 30.0;
@@ -161,19 +167,6 @@ TEST(AlignInMotion, WideInitialHeadingErrorConverges) {
   EXPECT_LT(r->filter_stats.updates_rejected, r->filter_stats.updates_accepted / 20);
 }
 
-// The MEMS car with its IMU yawed by mount_deg about body z that the drive
-// does not declare (vehicle-frame vectors in the IMU frame: Rz(-mount)).
-sim::SimulationResult MemsCarMountedAt(double mount_deg) {
-  sim::SimulationResult s = MemsCar();
-  const Mat3 R_imu_veh = Eigen::AngleAxisd(-mount_deg * kDegToRad, Vec3::UnitZ()).toRotationMatrix();
-  for (auto& rec : s.drive.imu.records) {
-    const Vec3 w = R_imu_veh * Vec3(rec.gyro[0], rec.gyro[1], rec.gyro[2]);
-    const Vec3 f = R_imu_veh * Vec3(rec.accel[0], rec.accel[1], rec.accel[2]);
-    for (int k = 0; k < 3; ++k) rec.gyro[k] = w[k], rec.accel[k] = f[k];
-  }
-  s.drive.meta.lever_arm_b_m = R_imu_veh * s.drive.meta.lever_arm_b_m;
-  return s;
-}
 
 // Beyond the small-angle model: IMU mounted 90, 180 (backwards) and -135 deg
 // off the vehicle axis, so the course is that far from the IMU's heading.
