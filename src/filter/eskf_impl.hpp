@@ -80,18 +80,28 @@ void EskfT<N>::SetCovariance(const MatN& P) {
 }
 
 template <int N>
-void EskfT<N>::Predict(const ins::ImuIncrement& inc, const ins::NavState& nav_after) {
+bool EskfT<N>::Accumulate(const ins::ImuIncrement& inc, const Quat& q_n_b, TimeNs t_ns) {
   // Accumulate the means the linearization needs (docs 3.1): f_b, omega_ib_b,
   // R_n_b and f_n = R_n_b f_b over the covariance interval.
-  const Mat3 R_n_b = nav_after.q_n_b.toRotationMatrix();
+  const Mat3 R_n_b = q_n_b.toRotationMatrix();
   acc_dt_s_ += inc.dt_s;
   acc_dtheta_b_ += inc.dtheta_b_rad;
   acc_dv_b_ += inc.dv_b_mps;
   acc_dv_n_.noalias() += R_n_b * inc.dv_b_mps;
   acc_R_n_b_dt_ += inc.dt_s * R_n_b;
-  t_last_ns_ = nav_after.t_ns;
+  t_last_ns_ = t_ns;
   // Half an IMU interval of slack so that 10 Hz on 1 kHz data is exactly every 100 samples.
-  if (acc_dt_s_ >= cfg_.covariance_dt_s - 0.5 * inc.dt_s) Propagate(nav_after);
+  return acc_dt_s_ >= cfg_.covariance_dt_s - 0.5 * inc.dt_s;
+}
+
+template <int N>
+void EskfT<N>::Predict(const ins::ImuIncrement& inc, const ins::NavState& nav_after) {
+  if (Accumulate(inc, nav_after.q_n_b, nav_after.t_ns)) Propagate(nav_after);
+}
+
+template <int N>
+void EskfT<N>::Predict(const ins::ImuIncrement& inc, const ins::Mechanization& mech_after) {
+  if (Accumulate(inc, mech_after.q_n_b(), mech_after.t_ns())) Propagate(mech_after.state());
 }
 
 template <int N>

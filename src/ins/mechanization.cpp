@@ -147,6 +147,7 @@ void Mechanization::Reset(const NavState& s, double wander_angle_rad) {
   steps_since_renorm_ = 0;
   pm_ = internal::PositionModel{};  // no model: rebuilt at the first Update
   out_valid_ = false;
+  att_valid_ = false;
 }
 
 // Inlined into Update: returning Local through memory costs more than it computes.
@@ -277,6 +278,20 @@ void Mechanization::Update(const ImuIncrement& inc) {
   dt_prev_s_ = dt;
   has_prev_ = true;
   out_valid_ = false;
+  att_valid_ = false;
+}
+
+const Quat& Mechanization::q_n_b() const {
+  if (out_valid_ || att_valid_) return out_.q_n_b;
+  // As in state(): the wander angle from row 2 of C_e_f, then q_n_b.
+  const Quat q_e_f = q_e_f_.normalized();
+  const double w = q_e_f.w(), x = q_e_f.x(), y = q_e_f.y(), z = q_e_f.z();
+  const double r0 = 2.0 * (x * z - w * y), r1 = 2.0 * (y * z + w * x);
+  out_alpha_rad_ = std::atan2(r0, r1);
+  const Quat q_n_f(Eigen::AngleAxisd(out_alpha_rad_, Vec3::UnitZ()));
+  out_.q_n_b = (q_n_f * q_f_b_).normalized();
+  att_valid_ = true;
+  return out_.q_n_b;
 }
 
 const NavState& Mechanization::state() const {

@@ -55,7 +55,7 @@ class HeadingBank {
       ins::ImuIncrement x = inc;
       m.kf.corrector().Apply(&x);
       m.mech.Update(x);
-      m.kf.Predict(x, m.mech.state());
+      m.kf.Predict(x, m.mech);
     }
   }
 

@@ -445,7 +445,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     const TimeNs t = inc.t_ns;
     kf.corrector().Apply(&inc);
     mech.Update(inc);
-    kf.Predict(inc, mech.state());
+    kf.Predict(inc, mech);
 
     // Land-vehicle aiding (ReplayConfig::zupt, nhc; off by default).
     auto apply_generic = [&](const Vec3& nu, const typename Kf::Mat3N& H, const Mat3& R) -> bool {

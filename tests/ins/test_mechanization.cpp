@@ -176,5 +176,36 @@ TEST(Mechanization, ResetReproducesStateAndConvention) {
   EXPECT_LT(AttErr_rad(m.state(), s0), 1e-12);
 }
 
+// q_n_b() (the filter's per-sample read) is state().q_n_b bit for bit, in ENU
+// and in wander azimuth, before and after state() was read, and follows Update.
+TEST(Mechanization, AttitudeAccessorIsTheStatesAttitudeBitForBit) {
+  const Quat q0(R_n_b_FromEuler({.heading_rad = 1.1, .pitch_rad = 0.05, .roll_rad = -0.02}));
+  NavState s0 = Start(48.0, 300.0, q0);
+  s0.v_n_mps = q0 * Vec3(15.0, 0.0, 0.0);
+  for (NavFrame frame : {NavFrame::Enu(), NavFrame::WanderAzimuth()}) {
+    Mechanization a(kWgs, IntegrationMethod::kTwoSampleConingSculling, frame);
+    Mechanization b = a;
+    a.Reset(s0, 0.4);
+    b.Reset(s0, 0.4);
+    std::mt19937_64 rng(3);
+    std::normal_distribution<double> nd;
+    for (int k = 1; k <= 2000; ++k) {
+      ImuIncrement inc;
+      inc.t_ns = k * 10'000'000LL;
+      inc.dt_s = 0.01;
+      inc.dtheta_b_rad = Vec3(1e-4 * nd(rng), 1e-4 * nd(rng), 3e-3 * nd(rng));
+      inc.dv_b_mps = Vec3(0.01 * nd(rng), 0.01 * nd(rng), -0.0981);
+      a.Update(inc);
+      b.Update(inc);
+      const Quat qa = a.q_n_b();        // attitude alone first
+      const Quat qb = b.state().q_n_b;  // the full conversion
+      ASSERT_EQ(qa.coeffs(), qb.coeffs()) << k;
+      ASSERT_EQ(a.state().q_n_b.coeffs(), qb.coeffs()) << k;  // state() after q_n_b()
+      ASSERT_EQ(a.state().lat_rad, b.state().lat_rad) << k;
+      ASSERT_EQ(a.t_ns(), inc.t_ns);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace sinsid::ins

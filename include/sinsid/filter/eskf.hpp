@@ -109,6 +109,9 @@ class EskfT {
 
   /// One corrected IMU interval and the mechanization state at its end.
   void Predict(const ins::ImuIncrement& inc, const ins::NavState& nav_after);
+  /// The same from the mechanization after its Update (same bits): reads only
+  /// its attitude per sample and its full state at a covariance step.
+  void Predict(const ins::ImuIncrement& inc, const ins::Mechanization& mech_after);
   /// Propagate the covariance over the pending accumulated interval now.
   void FlushPropagation(const ins::NavState& nav);
 
@@ -150,6 +153,7 @@ class EskfT {
 
  private:
   void Propagate(const ins::NavState& nav);
+  bool Accumulate(const ins::ImuIncrement& inc, const Quat& q_n_b, TimeNs t_ns);  ///< true: a covariance step is due
   void GuardCovariance(TimeNs t_ns);
   UpdateReport Update3(UpdateKind kind, TimeNs t_ns, const Vec3& nu, const Mat3N& H, const Mat3& R,
                        RobustAction action, double chi2_threshold, ins::NavState* nav);

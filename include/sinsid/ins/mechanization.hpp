@@ -125,6 +125,11 @@ class Mechanization {
   /// Current state in ENU. Converted lazily from the internal frame on the
   /// first call after an Update (cached; not safe for concurrent callers).
   [[nodiscard]] const NavState& state() const;
+  /// The attitude alone, q_n_b of state() with the same expressions (the same
+  /// bits), without the latitude / longitude conversion: what the filter's
+  /// per-sample accumulation needs (two atan2 and a hypot less per sample).
+  [[nodiscard]] const Quat& q_n_b() const;
+  [[nodiscard]] TimeNs t_ns() const { return t_ns_; }
   /// Current wander angle (0 in ENU mode up to rounding).
   [[nodiscard]] double wander_angle_rad() const;
 
@@ -164,6 +169,7 @@ class Mechanization {
   mutable NavState out_;
   mutable double out_alpha_rad_ = 0.0;
   mutable bool out_valid_ = false;
+  mutable bool att_valid_ = false;  ///< out_.q_n_b and out_alpha_rad_ are current (q_n_b())
 };
 
 }  // namespace sinsid::ins
