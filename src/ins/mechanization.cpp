@@ -283,7 +283,7 @@ void Mechanization::Update(const ImuIncrement& inc) {
 
 const Quat& Mechanization::q_n_b() const {
   if (out_valid_ || att_valid_) return out_.q_n_b;
-  // As in state(): the wander angle from row 2 of C_e_f, then q_n_b.
+  // The wander angle from row 2 of C_e_f: (r0, r1) = (cos lat sin alpha, cos lat cos alpha).
   const Quat q_e_f = q_e_f_.normalized();
   const double w = q_e_f.w(), x = q_e_f.x(), y = q_e_f.y(), z = q_e_f.z();
   const double r0 = 2.0 * (x * z - w * y), r1 = 2.0 * (y * z + w * x);
@@ -296,19 +296,17 @@ const Quat& Mechanization::q_n_b() const {
 
 const NavState& Mechanization::state() const {
   if (out_valid_) return out_;
+  (void)q_n_b();  // wander angle and attitude
   // Between renormalizations |q| - 1 is ~1e-14: normalize the copies used here.
   const Quat q_e_f = q_e_f_.normalized();
   const double w = q_e_f.w(), x = q_e_f.x(), y = q_e_f.y(), z = q_e_f.z();
-  // Up = C_e_f column 2; (r0, r1) = (cos lat sin alpha, cos lat cos alpha) from row 2.
+  // Up = C_e_f column 2.
   const double ux = 2.0 * (x * z + w * y), uy = 2.0 * (y * z - w * x), uz = 1.0 - 2.0 * (x * x + y * y);
-  const double r0 = 2.0 * (x * z - w * y), r1 = 2.0 * (y * z + w * x);
   out_.t_ns = t_ns_;
   out_.lat_rad = std::atan2(uz, std::hypot(ux, uy));
   out_.lon_rad = std::atan2(uy, ux);
   out_.h_m = h_m_;
-  out_alpha_rad_ = std::atan2(r0, r1);
   const Quat q_n_f(Eigen::AngleAxisd(out_alpha_rad_, Vec3::UnitZ()));
-  out_.q_n_b = (q_n_f * q_f_b_).normalized();
   out_.v_n_mps = q_n_f * v_f_;
   out_valid_ = true;
   return out_;

@@ -558,6 +558,17 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     std::vector<io::GeodeticPosition> p;
   } search_start;
   std::vector<ins::ImuIncrement> search_buf;
+  // Navigation start from hypothesis i: the course's own sigma for i = 0,
+  // else the heading sigma of one hypothesis, pi / n.
+  auto hypothesis_init = [&](int i) {
+    NavInit init = search_start.init;
+    if (i != 0) {
+      init.a.q_n_b = search_start.q_n_b[i];
+      init.p = search_start.p[i];
+      init.a.att_sigma_rad.z() = kPi / c.heading_hypotheses;
+    }
+    return init;
+  };
   auto start_search = [&](TimeNs t_ns, const NavInit& init, const auto& imu_position) -> Status {
     const int n = c.heading_hypotheses;
     const Vec3 axis = init.a.f_n_mps2.normalized();
@@ -598,12 +609,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
       hs.held = true;
       hs.chosen = c.forced_heading_hypothesis;
       hs.chosen_offset_deg = hs.offset_deg[hs.chosen];
-      NavInit start = init;
-      if (hs.chosen != 0) {
-        start.a.q_n_b = search_start.q_n_b[hs.chosen];
-        start.p = search_start.p[hs.chosen];
-        start.a.att_sigma_rad.z() = kPi / n;
-      }
+      const NavInit start = hypothesis_init(hs.chosen);
       char buf[160];
       std::snprintf(buf, sizeof buf, "; heading hypothesis %d of %d held (%+.1f deg from the course)", hs.chosen, n,
                     hs.chosen_offset_deg);
@@ -621,12 +627,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     hs.window_s = search_buf.empty() ? 0.0 : NsToS(search_buf.back().t_ns - search_start.t_ns);
     hs.chosen = static_cast<int>(std::max_element(hs.posterior.begin(), hs.posterior.end()) - hs.posterior.begin());
     hs.chosen_offset_deg = hs.offset_deg[hs.chosen];
-    NavInit init = search_start.init;
-    if (hs.chosen != 0) {  // off the course: heading sigma of one hypothesis
-      init.a.q_n_b = search_start.q_n_b[hs.chosen];
-      init.p = search_start.p[hs.chosen];
-      init.a.att_sigma_rad.z() = kPi / c.heading_hypotheses;
-    }
+    const NavInit init = hypothesis_init(hs.chosen);
     char buf[300];
     std::snprintf(buf, sizeof buf,
                   "; heading search: %d hypotheses over %.1f s (%d fixes), chosen %+.1f deg from the course "

@@ -125,7 +125,7 @@ class Mechanization {
   /// Current state in ENU. Converted lazily from the internal frame on the
   /// first call after an Update (cached; not safe for concurrent callers).
   [[nodiscard]] const NavState& state() const;
-  /// The attitude alone, q_n_b of state() with the same expressions (the same
+  /// The attitude alone, q_n_b of state() (state() calls it: the same
   /// bits), without the latitude / longitude conversion: what the filter's
   /// per-sample accumulation needs (two atan2 and a hypot less per sample).
   [[nodiscard]] const Quat& q_n_b() const;
