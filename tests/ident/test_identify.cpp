@@ -10,7 +10,7 @@
 #include "replay/replay_test_util.hpp"
 #include "sinsid/ident/problem.hpp"
 #include "sinsid/solvers/solvers.hpp"
-#include "sinsid/solvers/workflow.hpp"
+#include "sinsid/solvers/identify_io.hpp"
 
 namespace sinsid::ident {
 namespace {

@@ -12,7 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "sinsid/core/status.hpp"
-#include "sinsid/solvers/workflow.hpp"
+#include "sinsid/solvers/identify_io.hpp"
 
 namespace sinsid::solvers {
 

@@ -1,5 +1,6 @@
 #pragma once
-// The identification workflow behind `sinsid identify` and its outputs.
+// The identification workflow behind `sinsid identify` (its outputs:
+// sinsid/solvers/identify_io.hpp).
 //
 // One objective throughout: the posterior, i.e. the innovation likelihood
 // -2 ln L plus a proper prior on every parameter (its factory value with the
@@ -148,23 +149,5 @@ struct IdentifyResult {
 /// cross-validation drives (only scored before/after, never fitted).
 Expected<IdentifyResult> Identify(const std::vector<ident::DriveCase>& drives, const std::vector<ident::DriveCase>& holdout,
                                   const std::vector<ident::Parameter>& params, const IdentifyOptions& options);
-
-struct OutputContext {
-  std::string tool_version, git_hash;
-  std::vector<std::pair<std::string, std::string>> inputs;  ///< path, SHA-256
-  std::string config_sha256;
-  std::string started_utc;
-};
-
-/// calibration.json: the unit's field config (IdentifyResult::unit_config),
-/// plus an "identification" block listing every parameter.
-nlohmann::json CalibrationJson(const IdentifyResult& r, const IdentifyOptions& o);
-/// qa.json (schemas/identify-qa.schema.json). Everything but the "run" block
-/// is a function of the inputs.
-nlohmann::json QaJson(const IdentifyResult& r, const IdentifyOptions& o, const OutputContext& ctx);
-/// Write calibration.json, qa.json and trace.csv into dir (never replacing
-/// files unless overwrite).
-Status WriteIdentifyOutputs(const IdentifyResult& r, const IdentifyOptions& o, const OutputContext& ctx,
-                            const std::string& dir, bool overwrite);
 
 }  // namespace sinsid::solvers
