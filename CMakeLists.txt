@@ -149,6 +149,25 @@ if(sinsid_solver_srcs)
   list(APPEND SINSID_COMPONENTS sinsid_solvers)
 endif()
 
+# The identification service (src/service/, docs/service.md): SQLite via
+# SQLiteCpp, HTTP via cpp-httplib (Debian's build, with OpenSSL for TLS).
+find_package(SQLiteCpp REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+# schemas/openapi.json is embedded, so `GET /v1/openapi.json` serves the
+# document the tests check, byte for byte.
+add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/openapi_embed.cpp
+  COMMAND ${CMAKE_COMMAND} -DIN=${PROJECT_SOURCE_DIR}/schemas/openapi.json -DOUT=${PROJECT_BINARY_DIR}/openapi_embed.cpp
+          -P ${PROJECT_SOURCE_DIR}/cmake/embed_text.cmake
+  DEPENDS ${PROJECT_SOURCE_DIR}/schemas/openapi.json ${PROJECT_SOURCE_DIR}/cmake/embed_text.cmake VERBATIM)
+file(GLOB sinsid_service_srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/service/*.cpp)
+add_library(sinsid_service STATIC ${sinsid_service_srcs} ${PROJECT_BINARY_DIR}/openapi_embed.cpp)
+target_include_directories(sinsid_service PUBLIC ${PROJECT_SOURCE_DIR}/include PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(sinsid_service PUBLIC sinsid_solvers SQLiteCpp PkgConfig::HTTPLIB OpenSSL::Crypto Threads::Threads
+                      PRIVATE sinsid_flags)
+sinsid_use_pch(sinsid_service lib)
+list(APPEND SINSID_COMPONENTS sinsid_service)
+
 add_library(sinsid_core_all INTERFACE)
 target_link_libraries(sinsid_core_all INTERFACE ${SINSID_COMPONENTS})
 add_library(sinsid::core ALIAS sinsid_core_all)

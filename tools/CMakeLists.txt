@@ -20,7 +20,7 @@ sinsid_use_pch(sinsid exe)
 # Every cmd_*.cpp includes CLI11 (header-only in Debian's 2.1, with
 # namespace-scope validator objects compiled in each translation unit):
 # unity batches compile it twice instead of eleven times (cmd_identify.cpp,
-# which has its own definition, stays separate).
+# and cmd_serve.cpp, which have their own definition, stay separate).
 set_target_properties(sinsid PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 6)
 target_compile_definitions(sinsid PRIVATE SINSID_VERSION="${PROJECT_VERSION}")
 
@@ -32,5 +32,5 @@ if(NOT git_rc EQUAL 0 OR NOT SINSID_GIT_HASH)
 endif()
 # Only the file that records it, so a new commit does not rebuild the whole CLI
 # (the hash is read at configure time).
-set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/sinsid/cmd_identify.cpp PROPERTIES
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/sinsid/cmd_identify.cpp ${CMAKE_CURRENT_SOURCE_DIR}/sinsid/cmd_serve.cpp PROPERTIES
                             COMPILE_DEFINITIONS "SINSID_GIT_HASH=\"${SINSID_GIT_HASH}\"")

@@ -1,0 +1,143 @@
+// SQLite connection pool and schema migrations (src/service/store.hpp;
+// the schema is docs/service.md "Database").
+#include "store.hpp"
+
+#include "sinsid/service/service.hpp"
+
+namespace sinsid::service {
+namespace {
+
+// Migration k takes the database from user_version k to k + 1. Never edit
+// a released migration: add one.
+const char* const kMigrations[] = {
+    R"sql(
+CREATE TABLE units(
+  serial TEXT PRIMARY KEY,
+  model TEXT NOT NULL,
+  created_utc TEXT NOT NULL);
+CREATE TABLE jobs(
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  kind TEXT NOT NULL CHECK(kind IN ('identify','replay')),
+  state TEXT NOT NULL CHECK(state IN ('queued','running','succeeded','failed','cancelled')),
+  unit TEXT NOT NULL REFERENCES units(serial),
+  drives_json TEXT NOT NULL,
+  holdout_json TEXT NOT NULL,
+  options_json TEXT NOT NULL,
+  config_json TEXT NOT NULL,
+  config_version INTEGER NOT NULL,
+  priority INTEGER NOT NULL DEFAULT 0,
+  attempts INTEGER NOT NULL DEFAULT 0,
+  max_attempts INTEGER NOT NULL,
+  created_utc TEXT NOT NULL,
+  started_utc TEXT,
+  finished_utc TEXT,
+  duration_s REAL,
+  progress_json TEXT NOT NULL DEFAULT '{}',
+  error TEXT NOT NULL DEFAULT '',
+  artifacts_json TEXT NOT NULL DEFAULT '{}',
+  calibration_version INTEGER,
+  worker_pid INTEGER,
+  cancel_requested INTEGER NOT NULL DEFAULT 0,
+  idempotency_key TEXT UNIQUE,
+  request_sha256 TEXT NOT NULL,
+  submitted_by TEXT NOT NULL,
+  imu_samples_replayed INTEGER NOT NULL DEFAULT 0);
+CREATE INDEX jobs_queue ON jobs(state, priority DESC, id);
+CREATE TABLE calibrations(
+  unit TEXT NOT NULL REFERENCES units(serial),
+  version INTEGER NOT NULL,
+  state TEXT NOT NULL CHECK(state IN ('factory','proposed','approved','rejected','superseded')),
+  job_id INTEGER REFERENCES jobs(id),
+  created_utc TEXT NOT NULL,
+  decided_by TEXT NOT NULL DEFAULT '',
+  decided_utc TEXT NOT NULL DEFAULT '',
+  comment TEXT NOT NULL DEFAULT '',
+  qa_json TEXT NOT NULL DEFAULT '{}',
+  parameters_json TEXT NOT NULL DEFAULT '[]',
+  config_json TEXT NOT NULL,
+  PRIMARY KEY(unit, version));
+CREATE UNIQUE INDEX one_approved ON calibrations(unit) WHERE state = 'approved';
+CREATE TABLE drives(
+  id TEXT PRIMARY KEY,
+  unit TEXT NOT NULL REFERENCES units(serial),
+  kind TEXT NOT NULL,
+  date TEXT NOT NULL,
+  tags_json TEXT NOT NULL,
+  filename TEXT NOT NULL,
+  size_bytes INTEGER NOT NULL,
+  imu_samples INTEGER NOT NULL,
+  duration_s REAL NOT NULL,
+  created_utc TEXT NOT NULL);
+CREATE TABLE tokens(
+  name TEXT PRIMARY KEY,
+  role TEXT NOT NULL,
+  sha256 TEXT NOT NULL UNIQUE,
+  created_utc TEXT NOT NULL,
+  revoked INTEGER NOT NULL DEFAULT 0);
+CREATE TABLE audit(
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  time_utc TEXT NOT NULL,
+  token_name TEXT NOT NULL,
+  role TEXT NOT NULL,
+  action TEXT NOT NULL,
+  target TEXT NOT NULL,
+  address TEXT NOT NULL);
+)sql",
+};
+static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) == kSchemaVersion);
+
+}  // namespace
+
+Store::Lease::~Lease() {
+  if (!db_ || !store_) return;
+  std::lock_guard<std::mutex> lock(store_->mutex_);
+  if (store_->idle_.size() < 64) store_->idle_.push_back(std::move(db_));
+}
+
+std::unique_ptr<SQLite::Database> Store::NewConnection() {
+  auto db = std::make_unique<SQLite::Database>(path_, SQLite::OPEN_READWRITE | SQLite::OPEN_CREATE | SQLite::OPEN_FULLMUTEX,
+                                               10000);
+  db->exec("PRAGMA journal_mode=WAL");
+  db->exec("PRAGMA foreign_keys=ON");
+  db->exec("PRAGMA synchronous=FULL");
+  return db;
+}
+
+std::unique_ptr<Store> Store::Open(const std::string& path, std::string* error) {
+  auto s = std::unique_ptr<Store>(new Store());
+  s->path_ = path;
+  try {
+    auto db = s->NewConnection();
+    WriteTransaction tx(*db);
+    const int have = db->execAndGet("PRAGMA user_version").getInt();
+    if (have > kSchemaVersion) {
+      *error = path + ": database schema version " + std::to_string(have) + " is newer than this sinsid (" +
+               std::to_string(kSchemaVersion) + ")";
+      return nullptr;
+    }
+    for (int v = have; v < kSchemaVersion; ++v) {
+      db->exec(kMigrations[v]);
+      db->exec("PRAGMA user_version=" + std::to_string(v + 1));
+    }
+    tx.Commit();
+    s->idle_.push_back(std::move(db));
+  } catch (const std::exception& e) {
+    *error = path + ": " + e.what();
+    return nullptr;
+  }
+  return s;
+}
+
+Store::Lease Store::Connect() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!idle_.empty()) {
+      auto db = std::move(idle_.back());
+      idle_.pop_back();
+      return Lease(this, std::move(db));
+    }
+  }
+  return Lease(this, NewConnection());
+}
+
+}  // namespace sinsid::service
