@@ -144,7 +144,7 @@ file(GLOB_RECURSE sinsid_solver_srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/sol
 if(sinsid_solver_srcs)
   add_library(sinsid_solvers STATIC ${sinsid_solver_srcs})
   target_include_directories(sinsid_solvers PUBLIC ${PROJECT_SOURCE_DIR}/include PRIVATE ${PROJECT_SOURCE_DIR}/src)
-  target_link_libraries(sinsid_solvers PUBLIC sinsid_ident sinsid_sim Ceres::ceres NLopt::nlopt_cxx PRIVATE sinsid_flags)
+  target_link_libraries(sinsid_solvers PUBLIC sinsid_ident sinsid_sim sinsid_report Ceres::ceres NLopt::nlopt_cxx PRIVATE sinsid_flags)
   sinsid_use_pch(sinsid_solvers lib)
   list(APPEND SINSID_COMPONENTS sinsid_solvers)
 endif()

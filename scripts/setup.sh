@@ -11,7 +11,8 @@ pkgs=(build-essential cmake ninja-build pkg-config git
       libeigen3-dev libceres-dev libnlopt-cxx-dev libcli11-dev nlohmann-json3-dev
       libgtest-dev libgmock-dev libbenchmark-dev
       libssl-dev libxxhash-dev zlib1g-dev
-      python3 python3-jsonschema python3-numpy
+      libcpp-httplib-dev libsqlite3-dev libsqlitecpp-dev
+      python3 python3-jsonschema python3-numpy python3-requests python3-selenium chromium-driver
       chromium)
 SUDO=""
 [ "$(id -u)" -eq 0 ] || SUDO="sudo"

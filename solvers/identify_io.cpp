@@ -9,6 +9,7 @@
 #include <fstream>
 
 #include "sinsid/core/atomic_file.hpp"
+#include "sinsid/ident/parameters.hpp"
 
 namespace sinsid::solvers {
 namespace {
@@ -149,6 +150,20 @@ nlohmann::json QaJson(const IdentifyResult& r, const IdentifyOptions& o, const O
               {"stage_wall_s", stage_wall},
               {"evaluations_per_s", r.wall_s > 0 ? r.evaluations / r.wall_s : 0.0}};
   return j;
+}
+
+report::ReportOptions RunReportOptions(const std::string& tool_version) {
+  report::ReportOptions opt;
+  opt.tool_version = tool_version;
+  opt.solver_to_value = [](const std::string& name, double u, double* value) {
+    auto def = ident::LookupParameter(name);
+    if (!def) return false;
+    ident::Parameter p;
+    p.def = *def;
+    *value = ident::FromSolver(p, u);
+    return true;
+  };
+  return opt;
 }
 
 std::string TraceCsv(const IdentifyResult& r) {

@@ -194,11 +194,11 @@ bool IsFinished(const std::string& state) { return state == "succeeded" || state
 const std::set<std::string>& IdentifyOptionKeys() {
   static const std::set<std::string> k = {"params", "priors", "param-config", "solver", "objective", "loss",
                                           "max-rounds", "max-iterations", "max-evals", "threads", "starts",
-                                          "restarts", "max-time", "min-gain", "preset"};
+                                          "restarts", "max-time", "min-gain", "preset", "report"};
   return k;
 }
 const std::set<std::string>& ReplayOptionKeys() {
-  static const std::set<std::string> k = {"preset", "outage-every", "outage", "smooth"};
+  static const std::set<std::string> k = {"preset", "outage-every", "outage", "smooth", "report"};
   return k;
 }
 
@@ -732,6 +732,10 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
   if (kind == "identify") {
     // Types and values exactly as the CLI's request parser checks them.
     json probe = options;
+    if (probe.contains("report") && !probe["report"].is_boolean()) {
+      return ErrorReply(400, "wrong_type", "must be a boolean", "options.report");
+    }
+    probe.erase("report");
     probe["drives"] = json::array({"x"});
     probe["output"] = "x";
     auto req = solvers::IdentifyRequestFromJson(probe, "options");
@@ -741,6 +745,7 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
     if (options.contains("outage-every") && !options["outage-every"].is_string()) {
       return ErrorReply(400, "wrong_type", "must be a string PERIOD_S:LENGTH_S", "options.outage-every");
     }
+    if (options.contains("report") && !options["report"].is_boolean()) return ErrorReply(400, "wrong_type", "must be a boolean", "options.report");
     if (options.contains("smooth") && !options["smooth"].is_boolean()) return ErrorReply(400, "wrong_type", "must be a boolean", "options.smooth");
     if (options.contains("outage")) {
       if (!options["outage"].is_array() || options["outage"].size() > kMaxListItems) {

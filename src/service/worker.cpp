@@ -15,12 +15,14 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 
 #include "sinsid/core/atomic_file.hpp"
 #include "sinsid/io/drive_file.hpp"
 #include "sinsid/replay/preset.hpp"
 #include "sinsid/replay/replay.hpp"
 #include "sinsid/service/service.hpp"
+#include "sinsid/solvers/identify_io.hpp"
 #include "sinsid/solvers/identify_job.hpp"
 #include "store.hpp"
 
@@ -142,8 +144,11 @@ int RunWorker(const ServiceOptions& options, int64_t id) {
   int64_t samples_replayed = 0;
   bool interrupted = false;
   json qa;
+  const bool want_report = opts.value("report", false);
+  std::optional<io::Drive> report_drive;
   if (job.kind == "identify") {
     json req = opts;
+    req.erase("report");
     req["drives"] = paths(job.drives);
     if (!job.holdout.empty()) req["holdout"] = paths(job.holdout);
     req["config"] = config_path;
@@ -159,15 +164,27 @@ int RunWorker(const ServiceOptions& options, int64_t id) {
     hooks.git_hash = options.git_hash;
     hooks.started_utc = NowUtc();
     auto last = std::chrono::steady_clock::now() - std::chrono::seconds(1);
+    std::string stage_now;
+    int64_t stage_first_eval = 0;
+    double stage_t0 = 0;
     hooks.progress = [&](const std::string& stage, const solvers::TraceEntry& t) {
+      const double elapsed = wall();
+      if (stage != stage_now) {
+        stage_now = stage;
+        stage_first_eval = t.evaluations;
+        stage_t0 = elapsed;
+      }
       // At most 5 writes per second: progress is for people, not for replay.
       const auto now = std::chrono::steady_clock::now();
       if (now - last < std::chrono::milliseconds(200)) return;
       last = now;
-      const double elapsed = wall();
+      // ETA when known: an NLopt stage is bounded by max-evals evaluations
+      // (the time of the stage's evaluations so far, extrapolated); Ceres
+      // stages have no evaluation budget.
       json eta = nullptr;
-      if (r->max_evals > 0 && t.evaluations > 0 && stage == "stochastic") {
-        eta = elapsed / t.evaluations * std::max(0, r->max_evals - static_cast<int>(t.evaluations));
+      const int64_t done = t.evaluations - stage_first_eval;
+      if (stage.find("nlopt") != std::string::npos && r->max_evals > 0 && done > 0) {
+        eta = (elapsed - stage_t0) / static_cast<double>(done) * static_cast<double>(std::max<int64_t>(0, r->max_evals - done));
       }
       svc->SetProgress(id, {{"stage", stage},
                             {"iteration", t.iteration},
@@ -257,6 +274,18 @@ int RunWorker(const ServiceOptions& options, int64_t id) {
       return 1;
     }
     samples_replayed = static_cast<int64_t>(d->imu.records.size());
+    report_drive = std::move(*d);
+  }
+  if (want_report) {
+    // As `--report` of the CLI commands: DIR/report.html of the outputs.
+    report::ReportOptions ropt = solvers::RunReportOptions(options.tool_version);
+    if (report_drive) ropt.drive = &*report_drive;
+    report::ReportInfo info;
+    const std::string out = (work / "out").string();
+    if (Status s = report::WriteReport(out, (work / "out" / "report.html").string(), ropt, &info); !s) {
+      FinishFailed(*svc, id, "report: " + s.error().ToString(), wall());
+      return 1;
+    }
   }
   for (const auto& e : fs::directory_iterator(work / "out")) {
     if (!e.is_regular_file()) continue;

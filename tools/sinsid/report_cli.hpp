@@ -10,6 +10,7 @@
 #include "commands.hpp"
 #include "sinsid/ident/parameters.hpp"
 #include "sinsid/report/report.hpp"
+#include "sinsid/solvers/identify_io.hpp"
 #include "sinsid/sim/simulator.hpp"
 
 namespace sinsid::cli {
@@ -42,19 +43,7 @@ inline Expected<report::TruthSeries> LoadTruthSeries(const std::string& path) {
 
 /// Report options every command shares: version, and the identification
 /// solver transform (trace.csv u -> value in the parameter's unit).
-inline report::ReportOptions BaseReportOptions() {
-  report::ReportOptions opt;
-  opt.tool_version = SINSID_VERSION;
-  opt.solver_to_value = [](const std::string& name, double u, double* value) {
-    auto def = ident::LookupParameter(name);
-    if (!def) return false;
-    ident::Parameter p;
-    p.def = *def;
-    *value = ident::FromSolver(p, u);
-    return true;
-  };
-  return opt;
-}
+inline report::ReportOptions BaseReportOptions() { return solvers::RunReportOptions(SINSID_VERSION); }
 
 /// Write the report and print one line (and the figures not shown) to stderr.
 inline Status WriteRunReport(const std::string& run_dir, const std::string& out_html, const report::ReportOptions& opt) {

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "sinsid/core/status.hpp"
+#include "sinsid/report/report.hpp"
 #include "sinsid/solvers/workflow.hpp"
 
 namespace sinsid::solvers {
@@ -31,6 +32,11 @@ nlohmann::json QaJson(const IdentifyResult& r, const IdentifyOptions& o, const O
 /// files unless overwrite).
 Status WriteIdentifyOutputs(const IdentifyResult& r, const IdentifyOptions& o, const OutputContext& ctx,
                             const std::string& dir, bool overwrite);
+
+/// Report options of an identification (or any run) folder: the version
+/// shown, and trace.csv's solver coordinates mapped to parameter values
+/// (ident::FromSolver). `sinsid ... --report` and a service job share it.
+report::ReportOptions RunReportOptions(const std::string& tool_version);
 
 /// trace.csv: one row per solver iteration, the stage's coordinates.
 std::string TraceCsv(const IdentifyResult& r);
