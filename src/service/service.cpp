@@ -3,6 +3,7 @@
 // State machines and schema: docs/service.md.
 #include "sinsid/service/service.hpp"
 
+#include <fcntl.h>
 #include <openssl/rand.h>
 #include <unistd.h>
 
@@ -1043,22 +1044,26 @@ std::string Service::PutArtifactFile(const std::string& path, std::string* error
   std::error_code ec;
   fs::create_directories(dir, ec);
   const fs::path target = dir / *sha;
-  if (fs::exists(target, ec)) return *sha;  // content-addressed: already stored
-  // Copy into the store's folder (fsync), then rename: the name appears only
-  // with the whole content behind it.
-  std::string bytes;
-  {
-    FILE* f = std::fopen(path.c_str(), "rb");
-    if (!f) {
-      *error = path + ": cannot open";
-      return "";
-    }
-    char buf[1 << 16];
-    size_t n;
-    while ((n = std::fread(buf, 1, sizeof buf, f)) > 0) bytes.append(buf, n);
-    std::fclose(f);
+  if (fs::exists(target, ec)) {  // content-addressed: already stored
+    fs::remove(path, ec);
+    return *sha;
   }
-  if (Status s = core::WriteFileAtomic(target.string(), bytes, true); !s) {
+  // The file's data is made durable, then it is renamed into the store (the
+  // same file system: DIR/tmp and DIR/jobs): the name appears only with the
+  // whole content behind it, and nothing is copied or held in memory.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0 || ::fsync(fd) != 0) {
+    if (fd >= 0) ::close(fd);
+    *error = path + ": cannot fsync";
+    return "";
+  }
+  ::close(fd);
+  fs::rename(path, target, ec);
+  if (ec) {
+    *error = target.string() + ": cannot rename into the store: " + ec.message();
+    return "";
+  }
+  if (Status s = core::SyncFolderOf(target.string()); !s) {
     *error = s.error().ToString();
     return "";
   }

@@ -310,7 +310,7 @@ int RunWorker(const ServiceOptions& options, int64_t id) {
     }
     std::string cal_text;
     {
-      std::ifstream in(work / "out" / "calibration.json");
+      std::ifstream in(svc->ArtifactPath(artifacts["calibration.json"]));
       cal_text.assign(std::istreambuf_iterator<char>(in), {});
     }
     SQLite::Statement ins(*db,

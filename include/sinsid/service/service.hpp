@@ -128,7 +128,9 @@ class Service {
 
   // Workers (RunWorker): progress, outputs, the end of a job.
   void SetProgress(int64_t job, const nlohmann::json& progress);
-  /// Stores a file as an artifact (fsync, rename); its SHA-256, "" on error.
+  /// Moves a file (under DIR) into the artifacts (fsync, rename); its
+  /// SHA-256, "" on error. The file is gone afterwards in both cases of
+  /// success (stored, or already there).
   std::string PutArtifactFile(const std::string& path, std::string* error);
   std::string PutArtifactBytes(const std::string& bytes, std::string* error);
   Store& store() { return *store_; }

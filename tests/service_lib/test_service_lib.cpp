@@ -1,0 +1,258 @@
+// The service library (include/sinsid/service/service.hpp) on a temporary
+// data folder, without HTTP: what the HTTP suite cannot see from outside.
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "replay/replay_test_util.hpp"
+#include "sinsid/core/atomic_file.hpp"
+#include "sinsid/core/hash.hpp"
+#include "sinsid/io/drive_file.hpp"
+#include "sinsid/service/service.hpp"
+#include "../src/service/store.hpp"
+
+namespace sinsid::service {
+namespace {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+class ServiceLib : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::path(SINSID_BINARY_DIR) / "test_scratch" /
+           ("service_lib_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    fs::remove_all(dir_);
+    opt_.data_dir = dir_.string();
+    opt_.max_attempts = 2;
+    std::string err;
+    svc_ = Service::Open(opt_, &err);
+    ASSERT_TRUE(svc_) << err;
+    admin_ = {"t", Role::kAdmin, "test"};
+  }
+  /// A unit with one short simulated drive; returns the drive id.
+  std::string UnitWithDrive(const std::string& serial) {
+    EXPECT_EQ(svc_->CreateUnit(admin_, {{"serial", serial}, {"model", "m"}, {"factory_calibration", json::object()}}).status, 201);
+    auto sim = test::Simulate(test::ShortScenarioJson(7, 1, 50.0));
+    const std::string tmp = (fs::path(svc_->TempDir()) / ("d-" + serial)).string();
+    EXPECT_TRUE(io::WriteDriveFile(sim.drive, tmp, true).ok());
+    Reply r = svc_->AddDriveFile(admin_, tmp, serial, "car", "2026-12-01", "a,b", "d.sdrv");
+    EXPECT_EQ(r.status, 201) << r.body.dump();
+    return r.body.value("id", "");
+  }
+  fs::path dir_;
+  ServiceOptions opt_;
+  std::unique_ptr<Service> svc_;
+  Caller admin_;
+};
+
+TEST_F(ServiceLib, MigrationsRunOnceAndANewerDatabaseIsRefused) {
+  EXPECT_EQ(svc_->CreateUnit(admin_, {{"serial", "U1"}, {"model", "m"}, {"factory_calibration", json::object()}}).status, 201);
+  svc_.reset();
+  std::string err;
+  svc_ = Service::Open(opt_, &err);  // reopen: no migration runs again, data kept
+  ASSERT_TRUE(svc_) << err;
+  EXPECT_EQ(svc_->GetUnit("U1").status, 200);
+  {
+    auto db = svc_->store().Connect();
+    EXPECT_EQ(db->execAndGet("PRAGMA user_version").getInt(), kSchemaVersion);
+    EXPECT_EQ(db->execAndGet("PRAGMA journal_mode").getString(), "wal");
+    EXPECT_EQ(db->execAndGet("PRAGMA foreign_keys").getInt(), 1);
+    db->exec("PRAGMA user_version=99");
+  }
+  svc_.reset();
+  EXPECT_FALSE(Service::Open(opt_, &err));
+  EXPECT_NE(err.find("newer"), std::string::npos) << err;
+}
+
+TEST_F(ServiceLib, TokensAreStoredOnlyAsHashesAndRevocable) {
+  Reply r = svc_->CreateToken("alice", Role::kApprover);
+  ASSERT_EQ(r.status, 201);
+  const std::string token = r.body["token"];
+  EXPECT_EQ(token.size(), 71u);  // "sinsid_" + 64 hex digits = 256 bits
+  EXPECT_NE(svc_->CreateToken("bob", Role::kReader).body["token"], token);
+  EXPECT_EQ(svc_->CreateToken("alice", Role::kReader).status, 409);
+  {
+    auto db = svc_->store().Connect();
+    SQLite::Statement q(*db, "SELECT sha256 FROM tokens WHERE name = 'alice'");
+    ASSERT_TRUE(q.executeStep());
+    EXPECT_EQ(q.getColumn(0).getString(), Sha256Hex(token));
+  }
+  std::ifstream f(dir_ / "sinsid.db", std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(f)), {});
+  EXPECT_EQ(bytes.find(token.substr(7)), std::string::npos);
+  auto who = svc_->Authenticate(token, "1.2.3.4");
+  ASSERT_TRUE(who);
+  EXPECT_EQ(who->token_name, "alice");
+  EXPECT_EQ(who->role, Role::kApprover);
+  EXPECT_FALSE(svc_->Authenticate(token.substr(0, 70) + "0", "x"));
+  EXPECT_FALSE(svc_->Authenticate("", "x"));
+  EXPECT_EQ(svc_->RevokeToken("alice").status, 200);
+  EXPECT_FALSE(svc_->Authenticate(token, "x"));
+  EXPECT_EQ(svc_->RevokeToken("nobody").status, 404);
+}
+
+TEST_F(ServiceLib, UnitInputIsCheckedAndNamed) {
+  auto bad = svc_->CreateUnit(admin_, {{"serial", "../x"}, {"model", "m"}, {"factory_calibration", json::object()}});
+  EXPECT_EQ(bad.status, 400);
+  EXPECT_EQ(bad.body["error"]["field"], "serial");
+  bad = svc_->CreateUnit(admin_, {{"serial", "U1"}, {"model", 3}, {"factory_calibration", json::object()}});
+  EXPECT_EQ(bad.body["error"]["field"], "model");
+  bad = svc_->CreateUnit(admin_, {{"serial", "U1"}, {"model", "m"}, {"factory_calibration", {{"no_such_key", 1}}}});
+  EXPECT_EQ(bad.status, 400);
+  EXPECT_EQ(bad.body["error"]["field"].get<std::string>().rfind("factory_calibration", 0), 0u) << bad.body.dump();
+  bad = svc_->CreateUnit(admin_, {{"serial", "U1"}, {"model", "m"}, {"factory_calibration", json::object()}, {"x", 1}});
+  EXPECT_EQ(bad.body["error"]["field"], "x");
+  EXPECT_EQ(svc_->CreateUnit(admin_, {{"serial", "U1"}, {"model", "m"}, {"factory_calibration", json::object()}}).status, 201);
+  EXPECT_EQ(svc_->CreateUnit(admin_, {{"serial", "U1"}, {"model", "m"}, {"factory_calibration", json::object()}}).status, 409);
+}
+
+TEST_F(ServiceLib, DrivesAreContentAddressedAndIdempotent) {
+  const std::string id = UnitWithDrive("U1");
+  ASSERT_EQ(id.size(), 64u);
+  const std::string path = svc_->ArtifactPath(id);
+  ASSERT_FALSE(path.empty());
+  EXPECT_EQ(*Sha256File(path), id);
+  // Same bytes again: the same drive (200), to another unit: 409.
+  const std::string tmp = (fs::path(svc_->TempDir()) / "again").string();
+  fs::copy_file(path, tmp);
+  EXPECT_EQ(svc_->AddDriveFile(admin_, tmp, "U1", "car", "", "", "").status, 200);
+  EXPECT_FALSE(fs::exists(tmp));
+  EXPECT_EQ(svc_->CreateUnit(admin_, {{"serial", "U2"}, {"model", "m"}, {"factory_calibration", json::object()}}).status, 201);
+  fs::copy_file(path, tmp);
+  EXPECT_EQ(svc_->AddDriveFile(admin_, tmp, "U2", "car", "", "", "").status, 409);
+  // A truncated drive is refused, naming the problem, and leaves nothing.
+  {
+    std::ifstream in(path, std::ios::binary);
+    std::string b((std::istreambuf_iterator<char>(in)), {});
+    std::ofstream(tmp, std::ios::binary) << b.substr(0, b.size() / 2);
+  }
+  Reply r = svc_->AddDriveFile(admin_, tmp, "U1", "car", "", "", "cut.sdrv");
+  EXPECT_EQ(r.status, 400);
+  EXPECT_NE(r.body["error"]["message"].get<std::string>().find("cut.sdrv"), std::string::npos) << r.body.dump();
+  EXPECT_FALSE(fs::exists(tmp));
+  EXPECT_EQ(svc_->ListDrives("U1", "", "b").body["drives"].size(), 1u);
+  EXPECT_EQ(svc_->ListDrives("U1", "", "zzz").body["drives"].size(), 0u);
+}
+
+TEST_F(ServiceLib, QueueOrderIsPriorityThenFifoAndCrashedWorkersAreRetriedThenFailed) {
+  const std::string d = UnitWithDrive("U1");
+  auto submit = [&](int prio) {
+    Reply r = svc_->SubmitJob(admin_, {{"kind", "replay"}, {"unit", "U1"}, {"drives", {d}}, {"priority", prio}});
+    EXPECT_EQ(r.status, 201) << r.body.dump();
+    return r.body["id"].get<int64_t>();
+  };
+  const int64_t a = submit(0), b = submit(5), c = submit(0);
+  EXPECT_EQ(svc_->ClaimNextJob(), b);
+  EXPECT_EQ(svc_->ClaimNextJob(), a);
+  EXPECT_EQ(svc_->ClaimNextJob(), c);
+  EXPECT_EQ(svc_->ClaimNextJob(), 0);
+  // max_attempts 2: the first crash queues it again, the second fails it.
+  svc_->WorkerLost(b, "worker killed by SIGKILL");
+  json j = svc_->GetJob(std::to_string(b)).body;
+  EXPECT_EQ(j["state"], "queued");
+  EXPECT_NE(j["error"].get<std::string>().find("SIGKILL"), std::string::npos);
+  EXPECT_EQ(svc_->ClaimNextJob(), b);
+  svc_->WorkerLost(b, "worker killed by SIGSEGV");
+  j = svc_->GetJob(std::to_string(b)).body;
+  EXPECT_EQ(j["state"], "failed");
+  EXPECT_EQ(j["attempts"], 2);
+  EXPECT_NE(j["error"].get<std::string>().find("SIGSEGV"), std::string::npos);
+  // Finished jobs cannot be cancelled; queued ones at once.
+  EXPECT_EQ(svc_->CancelJob(admin_, std::to_string(b)).status, 409);
+  const int64_t e = submit(0);
+  EXPECT_EQ(svc_->CancelJob(admin_, std::to_string(e)).body["state"], "cancelled");
+  EXPECT_EQ(svc_->CountJobs("running"), 2);
+}
+
+TEST_F(ServiceLib, IdempotencyKeysAndTheQueueLimit) {
+  const std::string d = UnitWithDrive("U1");
+  json body = {{"kind", "replay"}, {"unit", "U1"}, {"drives", {d}}, {"idempotency_key", "k1"}};
+  Reply first = svc_->SubmitJob(admin_, body);
+  ASSERT_EQ(first.status, 201);
+  Reply again = svc_->SubmitJob(admin_, body);
+  EXPECT_EQ(again.status, 200);
+  EXPECT_EQ(again.body["id"], first.body["id"]);
+  body["priority"] = 3;
+  EXPECT_EQ(svc_->SubmitJob(admin_, body).status, 422);
+  svc_.reset();
+  opt_.queue_limit = 1;
+  std::string err;
+  svc_ = Service::Open(opt_, &err);
+  Reply full = svc_->SubmitJob(admin_, {{"kind", "replay"}, {"unit", "U1"}, {"drives", {d}}});
+  EXPECT_EQ(full.status, 429);
+  EXPECT_GT(full.retry_after_s, 0);
+  // Options are checked as the CLI checks its flags.
+  Reply bad = svc_->SubmitJob(admin_, {{"kind", "identify"}, {"unit", "U1"}, {"drives", {d}}, {"options", {{"max-evals", "x"}}}});
+  EXPECT_EQ(bad.status, 400);
+  EXPECT_EQ(bad.body["error"]["field"], "options.max-evals") << bad.body.dump();
+  bad = svc_->SubmitJob(admin_, {{"kind", "identify"}, {"unit", "U1"}, {"drives", {d}}, {"options", {{"output", "/etc"}}}});
+  EXPECT_EQ(bad.body["error"]["field"], "options.output");
+}
+
+TEST_F(ServiceLib, OneApprovedVersionAndApprovalNeedsAPassingVerdict) {
+  UnitWithDrive("U1");
+  {
+    // Two proposals as a worker writes them, one failing its QA verdict.
+    auto db = svc_->store().Connect();
+    for (int v : {1, 2}) {
+      SQLite::Statement q(*db,
+                          "INSERT INTO calibrations(unit, version, state, created_utc, qa_json, config_json) "
+                          "VALUES('U1', ?, 'proposed', 'now', ?, '{}')");
+      q.bind(1, v);
+      q.bind(2, json{{"pass", v == 1}, {"reasons", v == 1 ? json::array() : json::array({"hold-out worse"})}}.dump());
+      q.exec();
+    }
+  }
+  Reply refused = svc_->DecideCalibration(admin_, "U1", "2", true, json::object());
+  EXPECT_EQ(refused.status, 409);
+  EXPECT_EQ(refused.body["error"]["code"], "qa_failed");
+  EXPECT_NE(refused.body["error"]["message"].get<std::string>().find("hold-out worse"), std::string::npos);
+  EXPECT_EQ(svc_->DecideCalibration(admin_, "U1", "1", true, {{"comment", "ok"}}).body["state"], "approved");
+  EXPECT_EQ(svc_->GetUnit("U1").body["current_version"], 1);
+  EXPECT_EQ(svc_->DecideCalibration(admin_, "U1", "1", false, json::object()).status, 409);  // no longer proposed
+  EXPECT_EQ(svc_->DecideCalibration(admin_, "U1", "2", false, {{"comment", "no"}}).body["state"], "rejected");
+  // The database itself holds "one approved version per unit".
+  auto db = svc_->store().Connect();
+  EXPECT_THROW(db->exec("UPDATE calibrations SET state = 'approved' WHERE unit = 'U1' AND version = 2"), SQLite::Exception);
+}
+
+TEST(QaVerdict, HoldoutThatGotWorseFailsAndNamesTheDrive) {
+  json qa = {{"solver", {{"interrupted", false}}},
+             {"metrics", {{"before", {{{"drive", "a"}, {"innovation_objective", -100.0}}}},
+                          {"after", {{{"drive", "a"}, {"innovation_objective", -120.0}}}}}},
+             {"cross_validation", {{"before", {{{"drive", "h"}, {"outage_ds_rms_m", 10.0}}}},
+                                   {"after", {{{"drive", "h"}, {"outage_ds_rms_m", 10.4}}}}}}};
+  EXPECT_TRUE(QaVerdict(qa, 0.05)["pass"]);
+  qa["cross_validation"]["after"][0]["outage_ds_rms_m"] = 10.6;
+  json v = QaVerdict(qa, 0.05);
+  EXPECT_FALSE(v["pass"]);
+  ASSERT_EQ(v["reasons"].size(), 1u);
+  EXPECT_NE(v["reasons"][0].get<std::string>().find("hold-out drive h"), std::string::npos);
+  qa["solver"]["interrupted"] = true;
+  EXPECT_EQ(QaVerdict(qa, 0.05)["reasons"].size(), 2u);
+  // A negative log-likelihood objective that grew (got worse) fails too.
+  json q2 = {{"metrics", {{"before", {{{"innovation_objective", -100.0}}}}, {"after", {{{"innovation_objective", -90.0}}}}}}};
+  EXPECT_FALSE(QaVerdict(q2, 0.05)["pass"]);
+}
+
+TEST(AtomicFile, ReplacesWholeAndRefusesWithoutOverwrite) {
+  const fs::path dir = fs::path(SINSID_BINARY_DIR) / "test_scratch" / "atomic_file";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string p = (dir / "a.txt").string();
+  ASSERT_TRUE(core::WriteFileAtomic(p, "one", false).ok());
+  EXPECT_FALSE(core::WriteFileAtomic(p, "two", false).ok());
+  ASSERT_TRUE(core::WriteFileAtomic(p, "three", true).ok());
+  std::ifstream in(p);
+  EXPECT_EQ(std::string((std::istreambuf_iterator<char>(in)), {}), "three");
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(dir)) n += e.is_regular_file() ? 1 : 0;
+  EXPECT_EQ(n, 1);  // no temporary file left
+  EXPECT_FALSE(core::WriteFileAtomic((dir / "no" / "such" / "x").string(), "x").ok());
+}
+
+}  // namespace
+}  // namespace sinsid::service
