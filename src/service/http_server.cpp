@@ -309,6 +309,17 @@ std::vector<Route> MakeRoutes(Service* svc, Scheduler* sched) {
                         fs::remove(tmp, ec);
                         return ErrorReply(400, "missing_body", "the body must be a .sdrv drive file", "body");
                       }
+                      const std::string format = Query(c.req, "format");
+                      if (!format.empty() && format != "sdrv") {
+                        return svc->AddUploadedImport(c.caller, tmp, format, Query(c.req, "mapping"),
+                                                      Query(c.req, "serial"), Query(c.req, "kind"), Query(c.req, "date"),
+                                                      Query(c.req, "tags"), Query(c.req, "filename"));
+                      }
+                      if (c.req.has_param("mapping")) {
+                        std::error_code ec;
+                        fs::remove(tmp, ec);
+                        return ErrorReply(400, "unknown_field", "mapping is for format csv only", "mapping");
+                      }
                       return svc->AddDriveFile(c.caller, tmp, Query(c.req, "serial"), Query(c.req, "kind"),
                                                Query(c.req, "date"), Query(c.req, "tags"), Query(c.req, "filename"));
                     },

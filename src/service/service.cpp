@@ -677,6 +677,66 @@ Reply Service::RegisterDrive(const Caller& c, const json& body) {
                       tags, data.filename().string());
 }
 
+Reply Service::AddUploadedImport(const Caller& c, const std::string& tmp_path, const std::string& format,
+                                 const std::string& mapping, const std::string& serial, const std::string& kind,
+                                 const std::string& date, const std::string& tags, const std::string& filename) {
+  struct Cleanup {
+    std::vector<std::string> p;
+    ~Cleanup() {
+      std::error_code ec;
+      for (const auto& f : p) fs::remove(f, ec);
+    }
+  } cleanup{{tmp_path}};
+  if (format == "gnss-ins-sim" || format == "comma2k19") {
+    return ErrorReply(400, "bad_format", format + " is a folder: register it under --import-root (POST /v1/drives/register)",
+                      "format");
+  }
+  auto formats = io::ImportFormats();
+  if (std::find(formats.begin(), formats.end(), format) == formats.end()) {
+    return ErrorReply(400, "bad_format", "unknown import format (sdrv, kf-gins, rtklib-pos, csv)", "format");
+  }
+  if (!filename.empty() && !std::regex_match(filename, NamePattern())) {
+    return ErrorReply(400, "bad_filename", "file name: 1-128 of [A-Za-z0-9._:-], no folders", "filename");
+  }
+  std::vector<std::string> inputs;
+  if (format == "csv") {
+    // The mapping is a file the operator put under the import root (or one
+    // of datasets/mappings copied there): never a path from the request body.
+    if (mapping.empty()) return ErrorReply(400, "missing_field", "a csv upload needs mapping=PATH under --import-root", "mapping");
+    if (options_.import_root.empty()) return ErrorReply(403, "no_import_root", "this server has no --import-root", "mapping");
+    const fs::path rel(mapping);
+    bool dots = rel.is_absolute();
+    for (const auto& part : rel) dots = dots || part == "..";
+    std::error_code ec;
+    const fs::path root = fs::weakly_canonical(options_.import_root, ec);
+    const fs::path full = fs::weakly_canonical(root / rel, ec);
+    const std::string fr = full.string(), rr = root.string();
+    if (dots || ec || fr.compare(0, rr.size(), rr) != 0 || (fr.size() > rr.size() && fr[rr.size()] != '/')) {
+      return ErrorReply(400, "bad_path", "mapping: a path relative to the import root", "mapping");
+    }
+    if (!fs::exists(full)) return ErrorReply(404, "not_found", "no such mapping under the import root", "mapping");
+    inputs.push_back(full.string());
+  } else if (!mapping.empty()) {
+    return ErrorReply(400, "unknown_field", "mapping is for format csv only", "mapping");
+  }
+  // Importers may read the file name's extension (.gz): keep the client's.
+  const std::string named = tmp_path + "-" + (filename.empty() ? std::string("upload") : filename);
+  std::error_code ec;
+  fs::rename(tmp_path, named, ec);
+  if (ec) return ErrorReply(500, "storage", "cannot rename the upload: " + ec.message());
+  cleanup.p = {named};
+  inputs.push_back(named);
+  auto imported = io::Import(format, inputs, {});
+  if (!imported) {
+    Error e = imported.error();
+    if (e.file == named) e.file = filename.empty() ? "upload" : filename;
+    return ErrorReply(400, "import_failed", e.ToString(), "body");
+  }
+  const std::string sdrv = named + ".sdrv";
+  if (Status s = io::WriteDriveFile(imported->drive, sdrv, true); !s) return ErrorReply(500, "storage", s.error().ToString());
+  return AddDriveFile(c, sdrv, serial, kind, date, tags, filename);
+}
+
 Reply Service::ListDrives(const std::string& serial, const std::string& kind, const std::string& tag) {
   auto db = store_->Connect();
   SQLite::Statement q(*db, std::string("SELECT ") + kDriveColumns +

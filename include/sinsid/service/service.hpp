@@ -93,6 +93,11 @@ class Service {
   std::string TempDir() const;
   Reply AddDriveFile(const Caller& c, const std::string& tmp_path, const std::string& serial, const std::string& kind,
                      const std::string& date, const std::string& tags, const std::string& filename);
+  /// An uploaded file in an import format (`sinsid import FORMAT`): kf-gins
+  /// (IMU), rtklib-pos, csv (with `mapping`, a path under the import root).
+  Reply AddUploadedImport(const Caller& c, const std::string& tmp_path, const std::string& format,
+                          const std::string& mapping, const std::string& serial, const std::string& kind,
+                          const std::string& date, const std::string& tags, const std::string& filename);
   Reply RegisterDrive(const Caller& c, const nlohmann::json& body);
   Reply ListDrives(const std::string& serial, const std::string& kind, const std::string& tag);
   Reply GetDrive(const std::string& id);
