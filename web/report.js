@@ -5,7 +5,11 @@
 // map and parameter intervals; tables) when it comes near the viewport. It
 // writes a machine-readable status into <pre id="sinsid-status"> for the
 // browser test (tests/report/report_browser.sh): figure count, series
-// lengths, errors, the time to the first viewport and to the last figure.
+// lengths, errors, the time to the first viewport and to the last figure,
+// and the state at the last print. Printing (Ctrl+P, the Print button,
+// `chromium --headless --print-to-pdf`) draws every figure first: the
+// 'beforeprint' handler decodes (synchronous inflate) and draws the ones not
+// drawn yet and repaints the others, so the printout has every figure.
 (function () {
   'use strict';
   const t0 = performance.now();
@@ -37,7 +41,9 @@
   }
   // Quantized, delta-coded, zigzag-mapped, byte planes: x_i = o + s * k_i.
   async function decodeColumn(c, wide) {
-    const p = await inflate(b64ToBytes(c.z));
+    return decodePlanes(await inflate(b64ToBytes(c.z)), c, wide);
+  }
+  function decodePlanes(p, c, wide) {
     const n = c.n, nb = c.b, s = c.s, o = c.o;
     if (p.length !== n * nb) throw new Error('column size mismatch: ' + p.length + ' bytes for ' + n + ' x ' + nb);
     const out = wide ? new Float64Array(n) : new Float32Array(n);
@@ -56,7 +62,7 @@
   }
 
   // Columns of more than kWorkerMin values decode in a Web Worker built from
-  // the three functions above (one implementation for both paths), so that
+  // the functions above (one implementation for both paths), so that
   // scrolling to a raw-rate figure does not freeze the page; the result comes
   // back as a transferred buffer. Without Worker support (or if the worker
   // fails to start) decoding falls back to the main thread.
@@ -65,7 +71,7 @@
   const workerWaiting = new Map();
   status.decoder = 'main';
   try {
-    const src = [b64ToBytes, inflate, decodeColumn].map(String).join('\n') +
+    const src = [b64ToBytes, inflate, decodeColumn, decodePlanes].map(String).join('\n') +
       '\nonmessage = async (e) => { const m = e.data; try { const v = await decodeColumn(m.c, m.wide);' +
       ' postMessage({ id: m.id, v }, [v.buffer]); } catch (err) { postMessage({ id: m.id, error: String(err) }); } };';
     const url = URL.createObjectURL(new Blob([src], { type: 'text/javascript' }));
@@ -93,6 +99,132 @@
       workerWaiting.set(id, { resolve, reject, c, wide });
       worker.postMessage({ id, c, wide });
     });
+  }
+
+  // ---- Synchronous inflate (printing) ------------------------------------------
+  // A 'beforeprint' handler cannot wait for DecompressionStream (async only):
+  // the page is laid out for print as soon as the handler returns. So that a
+  // printout (Ctrl+P, `chromium --headless --print-to-pdf`) never lacks a
+  // figure, the figures not drawn yet are decoded with this zlib (RFC 1950 /
+  // 1951) decoder and drawn inside the handler. The Adler-32 of the stream is
+  // checked, so a decoder error cannot draw wrong data.
+  const kLenBase = [3, 4, 5, 6, 7, 8, 9, 10, 11, 13, 15, 17, 19, 23, 27, 31, 35, 43, 51, 59, 67, 83, 99, 115, 131, 163, 195, 227, 258];
+  const kLenExtra = [0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 2, 3, 3, 3, 3, 4, 4, 4, 4, 5, 5, 5, 5, 0];
+  const kDistBase = [1, 2, 3, 4, 5, 7, 9, 13, 17, 25, 33, 49, 65, 97, 129, 193, 257, 385, 513, 769, 1025, 1537, 2049, 3073,
+    4097, 6145, 8193, 12289, 16385, 24577];
+  const kDistExtra = [0, 0, 0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5, 6, 6, 7, 7, 8, 8, 9, 9, 10, 10, 11, 11, 12, 12, 13, 13];
+  const kClOrder = [16, 17, 18, 0, 8, 7, 9, 6, 10, 5, 11, 4, 12, 3, 13, 2, 14, 1, 15];
+  // Canonical Huffman code of `lens` as a lookup table indexed by the next
+  // max bits of the stream (LSB first): entry = symbol << 4 | code length.
+  function huffTable(lens, table) {
+    let max = 0;
+    const cnt = new Uint16Array(16), next = new Uint16Array(16);
+    for (let i = 0; i < lens.length; i++) { cnt[lens[i]]++; if (lens[i] > max) max = lens[i]; }
+    cnt[0] = 0;
+    for (let b = 1, code = 0; b <= 15; b++) { code = (code + cnt[b - 1]) << 1; next[b] = code; }
+    const size = 1 << max;
+    table.fill(0, 0, size);
+    for (let sym = 0; sym < lens.length; sym++) {
+      const l = lens[sym];
+      if (!l) continue;
+      let c = next[l]++, r = 0;
+      for (let i = 0; i < l; i++) { r = (r << 1) | (c & 1); c >>= 1; }
+      for (let i = r; i < size; i += 1 << l) table[i] = (sym << 4) | l;
+    }
+    return max;
+  }
+  function inflateSync(src, sizeHint) {
+    const bad = (what) => { throw new Error('inflate: ' + what); };
+    if (src.length < 6 || (src[0] & 15) !== 8 || ((src[0] << 8) | src[1]) % 31 !== 0 || (src[1] & 32)) bad('not a zlib stream');
+    let pos = 2, buf = 0, cnt = 0, n = 0;
+    let out = new Uint8Array(Math.max(1024, sizeHint || src.length * 4));
+    const grow = (k) => { let m = out.length * 2; while (m < n + k) m *= 2; const o = new Uint8Array(m); o.set(out.subarray(0, n)); out = o; };
+    const bits = (k) => {
+      while (cnt < k) { if (pos >= src.length) bad('truncated stream'); buf |= src[pos++] << cnt; cnt += 8; }
+      const v = buf & ((1 << k) - 1);
+      buf >>>= k; cnt -= k;
+      return v;
+    };
+    const sym = (table, max) => {
+      while (cnt < max && pos < src.length) { buf |= src[pos++] << cnt; cnt += 8; }
+      const e = table[buf & ((1 << max) - 1)], l = e & 15;
+      if (l === 0 || l > cnt) bad('invalid code');
+      buf >>>= l; cnt -= l;
+      return e >> 4;
+    };
+    const lt = new Int32Array(1 << 15), dt = new Int32Array(1 << 15), ct = new Int32Array(1 << 7);
+    const lens = new Uint8Array(320);
+    let last = 0;
+    while (!last) {
+      last = bits(1);
+      const type = bits(2);
+      if (type === 0) {  // stored
+        buf >>>= cnt & 7; cnt -= cnt & 7;
+        const len = bits(16), nlen = bits(16);
+        if ((len ^ 0xFFFF) !== nlen) bad('stored block length');
+        if (pos + len > src.length) bad('truncated stream');
+        if (n + len > out.length) grow(len);
+        out.set(src.subarray(pos, pos + len), n);
+        n += len; pos += len;
+        continue;
+      }
+      let lmax, dmax;
+      if (type === 1) {  // fixed codes
+        const l = new Uint8Array(288);
+        l.fill(8, 0, 144); l.fill(9, 144, 256); l.fill(7, 256, 280); l.fill(8, 280, 288);
+        lmax = huffTable(l, lt);
+        dmax = huffTable(new Uint8Array(30).fill(5), dt);
+      } else if (type === 2) {  // dynamic codes
+        const nlit = bits(5) + 257, ndist = bits(5) + 1, ncl = bits(4) + 4;
+        if (nlit > 286 || ndist > 30) bad('too many codes');
+        const cl = new Uint8Array(19);
+        for (let i = 0; i < ncl; i++) cl[kClOrder[i]] = bits(3);
+        const cmax = huffTable(cl, ct);
+        let i = 0;
+        while (i < nlit + ndist) {
+          const c = sym(ct, cmax);
+          if (c < 16) { lens[i++] = c; continue; }
+          let v = 0, r;
+          if (c === 16) { if (i === 0) bad('repeat without a length'); v = lens[i - 1]; r = 3 + bits(2); }
+          else if (c === 17) r = 3 + bits(3);
+          else r = 11 + bits(7);
+          if (i + r > nlit + ndist) bad('code lengths overflow');
+          while (r--) lens[i++] = v;
+        }
+        if (!lens[256]) bad('no end-of-block code');
+        lmax = huffTable(lens.subarray(0, nlit), lt);
+        dmax = huffTable(lens.subarray(nlit, nlit + ndist), dt);
+      } else {
+        bad('invalid block type');
+      }
+      for (;;) {
+        let s = sym(lt, lmax);
+        if (s < 256) { if (n >= out.length) grow(1); out[n++] = s; continue; }
+        if (s === 256) break;
+        s -= 257;
+        if (s >= 29) bad('invalid length code');
+        const len = kLenBase[s] + bits(kLenExtra[s]);
+        const d = sym(dt, dmax);
+        if (d >= 30) bad('invalid distance code');
+        const dist = kDistBase[d] + bits(kDistExtra[d]);
+        if (dist > n) bad('distance too far back');
+        if (n + len > out.length) grow(len);
+        for (let k = 0; k < len; k++, n++) out[n] = out[n - dist];
+      }
+    }
+    // Adler-32 trailer (big endian), right after the last block's final byte.
+    buf >>>= cnt & 7; cnt -= cnt & 7;
+    const t = pos - (cnt >> 3);
+    if (t + 4 > src.length) bad('truncated stream');
+    const want = ((src[t] << 24) | (src[t + 1] << 16) | (src[t + 2] << 8) | src[t + 3]) >>> 0;
+    let a = 1, b = 0;
+    for (let i = 0; i < n;) {
+      const end = Math.min(n, i + 5552);
+      for (; i < end; i++) { a += out[i]; b += a; }
+      a %= 65521; b %= 65521;
+    }
+    if ((((b << 16) | a) >>> 0) !== want) bad('Adler-32 mismatch');
+    return n === out.length ? out : out.subarray(0, n);
   }
 
   // ---- Display decimation with min/max envelopes ------------------------------
@@ -374,9 +506,20 @@
       const c = data.columns[name];
       if (!c) throw new Error('column missing from the data: ' + name);
       // x columns (and small ones) in double precision: time stamps need it.
-      decoding[name] = decodeColumnAsync(c, wide.has(name) || c.n < 200000).then((v) => { cols[name] = v; return v; });
+      decoding[name] = decodeColumnAsync(c, wide.has(name) || c.n < 200000).then((v) => {
+        if (!cols[name]) cols[name] = v;  // unless printing decoded it meanwhile (same values)
+        return cols[name];
+      });
     }
     return decoding[name];
+  }
+  // The same, synchronously (printing: see inflateSync).
+  function columnSync(name) {
+    if (cols[name]) return cols[name];
+    const c = data.columns[name];
+    if (!c) throw new Error('column missing from the data: ' + name);
+    cols[name] = decodePlanes(inflateSync(b64ToBytes(c.z), c.n * c.b), c, wide.has(name) || c.n < 200000);
+    return cols[name];
   }
   function columnsOf(fig) {
     const names = [];
@@ -436,30 +579,36 @@
       let lo = Math.min(...vals), hi = Math.max(...vals);
       if (!(hi > lo)) { const d = Math.abs(lo) * 0.1 || 1; lo -= d; hi += d; }
       const pad = (hi - lo) * 0.08; lo -= pad; hi += pad;
-      const ctx = cv.getContext('2d');
-      ctx.scale(dpr, dpr);
-      const X = (v) => 4 + (W - 8) * (v - lo) / (hi - lo), ym = H / 2;
-      ctx.strokeStyle = '#bbb'; ctx.lineWidth = 1;
-      ctx.beginPath(); ctx.moveTo(4, ym); ctx.lineTo(W - 4, ym); ctx.stroke();
-      if (p.prior) {
-        ctx.fillStyle = 'rgba(255, 127, 14, 0.3)';
-        ctx.fillRect(X(p.prior.value - p.prior.sigma), ym - 6, X(p.prior.value + p.prior.sigma) - X(p.prior.value - p.prior.sigma), 12);
-      }
-      const c = p.updated ? '#1f77b4' : '#999';
-      ctx.strokeStyle = c; ctx.lineWidth = 2;
-      if (sig !== null && isFinite(sig)) {
-        ctx.beginPath(); ctx.moveTo(X(p.estimate - sig), ym); ctx.lineTo(X(p.estimate + sig), ym);
-        ctx.moveTo(X(p.estimate - sig), ym - 4); ctx.lineTo(X(p.estimate - sig), ym + 4);
-        ctx.moveTo(X(p.estimate + sig), ym - 4); ctx.lineTo(X(p.estimate + sig), ym + 4);
-        ctx.stroke();
-      }
-      ctx.fillStyle = c;
-      ctx.beginPath(); ctx.arc(X(p.estimate), ym, 4, 0, 2 * Math.PI); ctx.fill();
-      ctx.strokeStyle = '#000'; ctx.lineWidth = 2;
-      ctx.beginPath(); ctx.moveTo(X(p.factory), ym - 9); ctx.lineTo(X(p.factory), ym + 9); ctx.stroke();
-      ctx.fillStyle = '#777'; ctx.font = '9px sans-serif';
-      ctx.textAlign = 'left'; ctx.fillText(fmt(lo, 3), 2, H - 1);
-      ctx.textAlign = 'right'; ctx.fillText(fmt(hi, 3), W - 2, H - 1);
+      // Drawn again when printing (a canvas drawn then is printed as vectors).
+      const paint = () => {
+        const ctx = cv.getContext('2d');
+        ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+        ctx.clearRect(0, 0, W, H);
+        const X = (v) => 4 + (W - 8) * (v - lo) / (hi - lo), ym = H / 2;
+        ctx.strokeStyle = '#bbb'; ctx.lineWidth = 1;
+        ctx.beginPath(); ctx.moveTo(4, ym); ctx.lineTo(W - 4, ym); ctx.stroke();
+        if (p.prior) {
+          ctx.fillStyle = 'rgba(255, 127, 14, 0.3)';
+          ctx.fillRect(X(p.prior.value - p.prior.sigma), ym - 6, X(p.prior.value + p.prior.sigma) - X(p.prior.value - p.prior.sigma), 12);
+        }
+        const c = p.updated ? '#1f77b4' : '#999';
+        ctx.strokeStyle = c; ctx.lineWidth = 2;
+        if (sig !== null && isFinite(sig)) {
+          ctx.beginPath(); ctx.moveTo(X(p.estimate - sig), ym); ctx.lineTo(X(p.estimate + sig), ym);
+          ctx.moveTo(X(p.estimate - sig), ym - 4); ctx.lineTo(X(p.estimate - sig), ym + 4);
+          ctx.moveTo(X(p.estimate + sig), ym - 4); ctx.lineTo(X(p.estimate + sig), ym + 4);
+          ctx.stroke();
+        }
+        ctx.fillStyle = c;
+        ctx.beginPath(); ctx.arc(X(p.estimate), ym, 4, 0, 2 * Math.PI); ctx.fill();
+        ctx.strokeStyle = '#000'; ctx.lineWidth = 2;
+        ctx.beginPath(); ctx.moveTo(X(p.factory), ym - 9); ctx.lineTo(X(p.factory), ym + 9); ctx.stroke();
+        ctx.fillStyle = '#777'; ctx.font = '9px sans-serif';
+        ctx.textAlign = 'left'; ctx.fillText(fmt(lo, 3), 2, H - 1);
+        ctx.textAlign = 'right'; ctx.fillText(fmt(hi, 3), W - 2, H - 1);
+      };
+      paint();
+      repaints.push(paint);
     }
     t.appendChild(tb);
     box.appendChild(t);
@@ -486,31 +635,36 @@
     box.appendChild(cv);
     const info = el('p', { class: 'note heatinfo' }, 'Move the pointer over a cell.');
     box.appendChild(info);
-    const ctx = cv.getContext('2d');
-    ctx.scale(dpr, dpr);
-    ctx.font = '12px sans-serif'; ctx.textBaseline = 'middle';
-    for (let i = 0; i < n; i++) {
-      ctx.fillStyle = '#222'; ctx.textAlign = 'right';
-      ctx.fillText((i + 1) + '  ' + names[i], labelW - 6, top + i * cell + cell / 2);
-      ctx.textAlign = 'center';
-      ctx.fillText(String(i + 1), labelW + i * cell + cell / 2, top / 2);
-      for (let k = 0; k < n; k++) {
-        const v = M[i][k], x = labelW + k * cell, y = top + i * cell;
-        ctx.fillStyle = typeof v === 'number' ? rhoColor(v) : '#ddd';
-        ctx.fillRect(x, y, cell - 1, cell - 1);
-        if (cell >= 30 && typeof v === 'number') {
-          ctx.fillStyle = Math.abs(v) > 0.6 ? '#fff' : '#222';
-          ctx.font = '11px sans-serif';
-          ctx.fillText(v.toFixed(2), x + cell / 2, y + cell / 2);
-          ctx.font = '12px sans-serif';
+    const paint = () => {  // again when printing, as vectors
+      const ctx = cv.getContext('2d');
+      ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+      ctx.clearRect(0, 0, W, H);
+      ctx.font = '12px sans-serif'; ctx.textBaseline = 'middle';
+      for (let i = 0; i < n; i++) {
+        ctx.fillStyle = '#222'; ctx.textAlign = 'right';
+        ctx.fillText((i + 1) + '  ' + names[i], labelW - 6, top + i * cell + cell / 2);
+        ctx.textAlign = 'center';
+        ctx.fillText(String(i + 1), labelW + i * cell + cell / 2, top / 2);
+        for (let k = 0; k < n; k++) {
+          const v = M[i][k], x = labelW + k * cell, y = top + i * cell;
+          ctx.fillStyle = typeof v === 'number' ? rhoColor(v) : '#ddd';
+          ctx.fillRect(x, y, cell - 1, cell - 1);
+          if (cell >= 30 && typeof v === 'number') {
+            ctx.fillStyle = Math.abs(v) > 0.6 ? '#fff' : '#222';
+            ctx.font = '11px sans-serif';
+            ctx.fillText(v.toFixed(2), x + cell / 2, y + cell / 2);
+            ctx.font = '12px sans-serif';
+          }
         }
       }
-    }
-    // Colour legend.
-    const lx = labelW + n * cell + 16, lh = Math.min(n * cell, 200);
-    for (let j = 0; j < lh; j++) { ctx.fillStyle = rhoColor(1 - 2 * j / (lh - 1)); ctx.fillRect(lx, top + j, 14, 1); }
-    ctx.fillStyle = '#222'; ctx.textAlign = 'left'; ctx.font = '11px sans-serif';
-    ctx.fillText('+1', lx + 18, top + 4); ctx.fillText('0', lx + 18, top + lh / 2); ctx.fillText('-1', lx + 18, top + lh - 4);
+      // Colour legend.
+      const lx = labelW + n * cell + 16, lh = Math.min(n * cell, 200);
+      for (let j = 0; j < lh; j++) { ctx.fillStyle = rhoColor(1 - 2 * j / (lh - 1)); ctx.fillRect(lx, top + j, 14, 1); }
+      ctx.fillStyle = '#222'; ctx.textAlign = 'left'; ctx.font = '11px sans-serif';
+      ctx.fillText('+1', lx + 18, top + 4); ctx.fillText('0', lx + 18, top + lh / 2); ctx.fillText('-1', lx + 18, top + lh - 4);
+    };
+    paint();
+    repaints.push(paint);
     cv.addEventListener('mousemove', (e) => {
       const r = cv.getBoundingClientRect();
       const k = Math.floor((e.clientX - r.left - labelW) / cell), i = Math.floor((e.clientY - r.top - top) / cell);
@@ -521,6 +675,10 @@
     });
   }
 
+  // Repaint functions of the drawn canvases: printing draws them again, since
+  // Chromium prints a canvas drawn during 'beforeprint' as vectors (sharp at any
+  // zoom) and one drawn before as a screen-resolution image.
+  const repaints = [];
   const builders = { xy: makeXyPlot, time: makeTimePlot, bars: makeTimePlot, table: makeTable, params: makeParams, heatmap: makeHeatmap };
   function renderFigure(fig, box) {
     const tabular = !fig.series.some((s) => s.y);
@@ -534,7 +692,8 @@
     box.style.minHeight = '';
     const make = builders[fig.type];
     if (!make) throw new Error('unknown figure type ' + fig.type + ' (' + fig.id + ')');
-    make(fig, box);
+    const made = make(fig, box);
+    if (made && typeof made.redraw === 'function') repaints.push(() => made.redraw());  // uPlot
     status.figure_ms[fig.id] = Math.round(performance.now() - tf);
     if (!box.querySelector('canvas') && !box.querySelector('table tbody tr')) fail('figure without content: ' + fig.id);
     status.figures++;
@@ -548,11 +707,37 @@
   let running = false, rendered = 0, firstBatch = null;
   const allDone = [];
   function enqueue(item) {
-    if (queued.has(item.fig.id)) return;
+    if (item.drawn || queued.has(item.fig.id)) return;
     queued.add(item.fig.id);
     queue.push(item);
     queue.sort((a, b) => a.order - b.order);
     pump();
+  }
+  // Draws one figure (its columns decoded) and does the bookkeeping; each
+  // figure once, whichever path (lazy queue or printing) gets there first.
+  // err: its columns could not be decoded (recorded, the placeholder stays).
+  function draw(item, t, err) {
+    if (item.drawn) return;
+    item.drawn = true;
+    try {
+      if (err) throw err;
+      renderFigure(item.fig, item.box);
+      status.figure_total_ms[item.fig.id] = Math.round(performance.now() - t);  // decode + draw
+    } catch (e) {
+      fail('figure ' + item.fig.id + ' failed: ' + ((e && e.stack) || e));
+    }
+    rendered++;
+    writeStatus();
+    if (firstBatch && firstBatch.has(item.fig.id)) {
+      firstBatch.delete(item.fig.id);
+      if (firstBatch.size === 0) { status.first_ms = Math.round(performance.now() - t0); status.visible = true; writeStatus(); }
+    }
+    if (rendered === data.figures.length) {
+      status.ready_ms = Math.round(performance.now() - t0);
+      status.done = true;
+      writeStatus();
+      allDone.splice(0).forEach((r) => r());
+    }
   }
   async function pump() {
     if (running) return;
@@ -560,26 +745,15 @@
     try {
       while (queue.length) {
         const item = queue.shift();
+        if (item.drawn) continue;
         const tq = performance.now();
+        let err = null;
         try {
           await Promise.all(columnsOf(item.fig).map(column));
-          renderFigure(item.fig, item.box);
-          status.figure_total_ms[item.fig.id] = Math.round(performance.now() - tq);  // decode + draw
         } catch (e) {
-          fail('figure ' + item.fig.id + ' failed: ' + ((e && e.stack) || e));
+          err = e;
         }
-        rendered++;
-        writeStatus();
-        if (firstBatch && firstBatch.has(item.fig.id)) {
-          firstBatch.delete(item.fig.id);
-          if (firstBatch.size === 0) { status.first_ms = Math.round(performance.now() - t0); status.visible = true; writeStatus(); }
-        }
-        if (rendered === data.figures.length) {
-          status.ready_ms = Math.round(performance.now() - t0);
-          status.done = true;
-          writeStatus();
-          allDone.forEach((r) => r());
-        }
+        draw(item, tq, err);
         await new Promise((r) => setTimeout(r, 0));  // let it paint
       }
     } finally {
@@ -587,19 +761,83 @@
     }
   }
   let items = [];
-  // Render everything (the browser test, printing): resolves when all are drawn.
+  // Render everything (the browser test, the Print button): resolves when all are drawn.
   window.sinsidRenderAll = function () {
     return new Promise((resolve) => {
       if (rendered === data.figures.length) { resolve(); return; }
       allDone.push(resolve);
       // Start every column's inflate at once (the streams overlap), then draw in page order.
-      for (const it of items) columnsOf(it.fig).forEach(column);
+      for (const it of items) if (!it.drawn) columnsOf(it.fig).forEach(column);
       items.forEach(enqueue);
     });
   };
 
+  // ---- Printing -----------------------------------------------------------------
+  // 'beforeprint' (Ctrl+P, window.print(), and Page.printToPDF, i.e. also
+  // `chromium --headless --print-to-pdf`) cannot wait for async work: every
+  // figure not drawn yet is decoded (inflateSync) and drawn synchronously in
+  // the handler, so the printout has every figure. A figure that still has no
+  // content (an error) is named in a banner at the top of the printout.
+  // status.print records the state at print time for the browser test.
+  let printButton = null, printBanner = null;
+  function prepareForPrint(how) {
+    if (!items.length && data.figures.length) return;  // not laid out (an error is reported already)
+    const tp = performance.now(), before = rendered;
+    const drawnBefore = repaints.slice();
+    for (const it of items) {
+      if (it.drawn) continue;
+      const t = performance.now();
+      let err = null;
+      try {
+        columnsOf(it.fig).forEach(columnSync);
+      } catch (e) {
+        err = e;
+      }
+      draw(it, t, err);
+    }
+    for (const paint of drawnBefore) {
+      try { paint(); } catch (e) { fail('repaint for print failed: ' + ((e && e.stack) || e)); }
+    }
+    const missing = items.filter((it) => !it.box.querySelector('canvas') && !it.box.querySelector('table tbody tr'));
+    const pending = root.querySelectorAll('p.pending').length;
+    if (printBanner) { printBanner.remove(); printBanner = null; }
+    if (missing.length || pending) {
+      printBanner = el('div', { class: 'print-warning' }, 'Incomplete printout: ' + missing.length + ' of ' + items.length +
+        ' figures could not be drawn (' + missing.map((it) => it.fig.id).join(', ') + '). Open the report in a browser to see them.');
+      const h1 = root.querySelector('h1');
+      root.insertBefore(printBanner, h1 ? h1.nextSibling : root.firstChild);
+    }
+    status.print = {
+      count: ((status.print && status.print.count) || 0) + 1, how, drawn_before: before, drawn_for_print: rendered - before,
+      sync_ms: Math.round(performance.now() - tp), figures: items.length, without_content: missing.map((it) => it.fig.id),
+      pending,
+    };
+    writeStatus();
+  }
+  window.addEventListener('beforeprint', () => {
+    try { prepareForPrint('beforeprint'); } catch (e) { fail('print failed: ' + ((e && e.stack) || e)); }
+  });
+  // Browsers without 'beforeprint' (old Safari) still switch the print media query.
+  if (!('onbeforeprint' in window) && window.matchMedia) {
+    const mq = window.matchMedia('print');
+    const onPrint = (e) => { if (e.matches) prepareForPrint('media'); };
+    if (mq.addEventListener) mq.addEventListener('change', onPrint); else if (mq.addListener) mq.addListener(onPrint);
+  }
+
   function main() {
     document.getElementById('loading').remove();
+    // Print: draws every figure first (off the main thread, the page stays
+    // responsive), then opens the browser's print dialog.
+    const tools = el('div', { class: 'tools' });
+    printButton = el('button', { type: 'button', id: 'print-button', title: 'Draw every figure, then print (or save as PDF)' }, 'Print / PDF');
+    printButton.addEventListener('click', async () => {
+      printButton.disabled = true;
+      printButton.textContent = 'Drawing every figure...';
+      try { await window.sinsidRenderAll(); } finally { printButton.textContent = 'Print / PDF'; printButton.disabled = false; }
+      window.print();
+    });
+    tools.appendChild(printButton);
+    root.insertBefore(tools, root.firstChild);
     root.appendChild(renderSummary());
     const nav = el('nav', { class: 'toc' });
     root.appendChild(nav);

@@ -1,4 +1,5 @@
-# The HTML report, rendered in headless Chromium (skipped without chromium or
+# The HTML report, rendered and printed to PDF in headless Chromium through
+# Selenium (skipped without chromium, chromedriver, python3-selenium or
 # without `npm ci` in web/).
 find_program(SINSID_PYTHON3_REPORT python3)
 if(SINSID_PYTHON3_REPORT)

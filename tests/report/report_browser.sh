@@ -1,16 +1,28 @@
 #!/usr/bin/env bash
 # The HTML report in a real browser: simulate a short drive, replay it with an
-# outage (--report), then open the report in headless Chromium over the
-# DevTools protocol (check_report.py) and fail on any console error, any
-# request leaving the file, a missing figure or an empty series. The same for
-# an identification folder (identify --report) and an Allan folder (allan
-# --report of a simulated static record). Also checks the bad-input messages
-# and the no-overwrite rules. Exit 77 (skip) without
-# chromium or without `npm ci` in web/.
+# outage (--report), then open the report in headless Chromium through
+# Selenium (check_report.py) and fail on any console error, any request
+# leaving the file, a missing figure or an empty series; print it to PDF
+# (Page.printToPDF right after load, as `chromium --headless --print-to-pdf`
+# does) and fail if a figure is missing from the printout. The same for an
+# identification folder (identify --report) and an Allan folder (allan
+# --report of a simulated static record); the plain QA command line
+# `chromium --headless --print-to-pdf` on the replay report. Also checks the
+# bad-input messages and the no-overwrite rules. Exit 77 (skip) without
+# chromium, chromedriver or python3-selenium, or without `npm ci` in web/.
 set -euo pipefail
 sinsid=$1 src=$2 work=$3
 chromium=$(command -v chromium || command -v chromium-browser || true)
 if [ -z "$chromium" ]; then echo "SKIP: chromium not installed (apt-get install chromium)"; exit 77; fi
+chromedriver=$(command -v chromedriver || { [ -x /usr/bin/chromedriver ] && echo /usr/bin/chromedriver; } || true)
+if [ -z "$chromedriver" ]; then echo "SKIP: chromedriver not installed (apt-get install chromium-driver)"; exit 77; fi
+# A python3 with Selenium: the one on PATH, else the system one (Debian's
+# python3-selenium is installed for /usr/bin/python3, not for a pyenv/venv python).
+selenium_py=""
+for py in python3 /usr/bin/python3; do
+  if command -v "$py" >/dev/null && "$py" -c "import selenium.webdriver" 2>/dev/null; then selenium_py=$(command -v "$py"); break; fi
+done
+if [ -z "$selenium_py" ]; then echo "SKIP: python3 selenium not installed (apt-get install python3-selenium)"; exit 77; fi
 if [ ! -f "$src/web/node_modules/uplot/dist/uPlot.iife.min.js" ]; then
   echo "SKIP: uPlot not installed: run 'npm ci' in $src/web"; exit 77
 fi
@@ -34,6 +46,14 @@ d=json.loads(re.search(r'<script id=\"sinsid-data\" type=\"application/json\">(.
 print(len(d['figures']))" "$html")
 [ "$nfig" -ge 20 ] || { echo "only $nfig figures declared (expected >= 20 with drive and truth)"; exit 1; }
 cp "$html" "$work/replay.html"  # checked in the browser below (report.html is rewritten by the --force check)
+# The QA archive command (docs/report.md), in the background while the steps
+# below run; its PDF is checked by check_report.py --check-pdf (every figure
+# drawn: the page draws them all in 'beforeprint'). Own profile; --no-sandbox
+# because CI runs as root.
+"$chromium" --headless --no-sandbox --disable-gpu --user-data-dir="$work/cli-profile" \
+  --print-to-pdf="$work/replay-cli.pdf" "file://$work/replay.html" >"$work/cli-print.txt" 2>&1 &
+cli_pid=$!
+trap 'kill "$cli_pid" 2>/dev/null || true' EXIT
 
 # No overwrite without --force; --force replaces.
 if "$sinsid" report "$work/run" 2>"$work/err.txt"; then echo "overwrote without --force"; exit 1; fi
@@ -96,11 +116,17 @@ python3 "$src/tests/report/static_record.py" "$work/static.csv" 60000
 "$sinsid" allan "$work/static.csv" --rate-hz 100 -o "$work/allan" --report 2>"$work/allan.txt"
 grep -q "^report: " "$work/allan.txt" || { cat "$work/allan.txt"; echo "allan --report wrote no report"; exit 1; }
 # All four reports in one browser session (one start-up): replay with drive and
-# truth, replay without the drive, identification, Allan.
+# truth, replay without the drive, identification, Allan; each also printed to
+# PDF ($work/pdf/); and the PDF of the QA command line.
+wait "$cli_pid" || { cat "$work/cli-print.txt"; echo "chromium --headless --print-to-pdf failed"; exit 1; }
+trap - EXIT
+[ -s "$work/replay-cli.pdf" ] || { cat "$work/cli-print.txt"; echo "chromium --headless --print-to-pdf wrote no PDF"; exit 1; }
 mkdir -p "$work/profile"
-python3 "$src/tests/report/check_report.py" "$chromium" "$work/profile" "$work/replay.html:$nfig" "$work/nodrive.html" \
-  "$work/ident/report.html:8" "$work/allan/report.html:13" --screenshot "$work/report.png" --shot-height 3000
+"$selenium_py" "$src/tests/report/check_report.py" "$chromium" "$work/profile" "$work/replay.html:$nfig" "$work/nodrive.html" \
+  "$work/ident/report.html:8" "$work/allan/report.html:13" --screenshot "$work/report.png" --shot-height 3000 \
+  --chromedriver "$chromedriver" --pdf-dir "$work/pdf" --check-pdf "$work/replay-cli.pdf"
 [ -s "$work/report.png" ] || { echo "no screenshot"; exit 1; }
+[ "$(ls "$work/pdf" | wc -l)" -eq 4 ] || { echo "PDFs missing"; ls -l "$work/pdf"; exit 1; }
 rm "$work/allan/allan_gyro_y.csv"
 if "$sinsid" report "$work/allan" -o "$work/a.html" 2>"$work/err.txt"; then echo "accepted an allan folder without allan_gyro_y.csv"; exit 1; fi
 grep -q "missing allan_gyro_y.csv" "$work/err.txt" || { cat "$work/err.txt"; exit 1; }
