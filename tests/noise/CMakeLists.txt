@@ -8,6 +8,7 @@ foreach(t allan noise_fit static_record multipos noise_data)
     sinsid_add_test(test_noise_${t} SOURCES test_${t}.cpp LIBS sinsid_noise ZLIB::ZLIB LABELS ${lbl})
   endif()
 endforeach()
+sinsid_add_test(test_noise_jobs SOURCES test_noise_jobs.cpp LIBS sinsid_noise ZLIB::ZLIB LABELS unit)
 find_program(SINSID_PYTHON3_NOISE python3)
 if(SINSID_PYTHON3_NOISE)
   # CLI: plausibility checks of calibrate-static on raw counts (shared xsens data; skipped when absent).
