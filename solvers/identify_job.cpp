@@ -1,6 +1,7 @@
 // One identification job, see include/sinsid/solvers/identify_job.hpp.
 #include "sinsid/solvers/identify_job.hpp"
 
+#include <cmath>
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
@@ -97,7 +98,37 @@ nlohmann::json ToJson(const IdentifyRequest& r) {
           {"force", r.force}};
 }
 
+Status ValidateIdentifyRequest(const IdentifyRequest& r) {
+  auto bad = [](const char* flag, const std::string& m) {
+    return Error{ErrorCode::kBadUsage, "identify", 0, flag, m};
+  };
+  if (r.max_rounds < 0) return bad("max-rounds", "expected >= 0");
+  if (r.max_iterations < 0) return bad("max-iterations", "expected >= 0");
+  if (r.max_evals < 1) return bad("max-evals", "expected >= 1");
+  if (r.threads < 1 || r.threads > 1024) return bad("threads", "expected 1 to 1024");
+  if (r.starts < 1) return bad("starts", "expected >= 1");
+  if (r.restarts < 0) return bad("restarts", "expected >= 0");
+  if (!(r.max_time_s > 0)) return bad("max-time", "expected > 0 s");
+  if (!(r.min_gain > 0) || !std::isfinite(r.min_gain)) return bad("min-gain", "expected a finite number > 0");
+  if (r.loss != "none" && r.loss != "huber" && r.loss != "cauchy") return bad("loss", "expected none, huber or cauchy");
+  if (!ident::ObjectiveKindFromString(r.objective)) return bad("objective", "expected likelihood, outage or residuals");
+  if (r.solver != "auto" && r.solver != "ceres") {
+    const auto algs = NloptAlgorithms();
+    if (r.solver.rfind("nlopt:", 0) != 0 || std::find(algs.begin(), algs.end(), r.solver.substr(6)) == algs.end()) {
+      return bad("solver", "expected auto, ceres or nlopt:ALGORITHM (" + std::to_string(algs.size()) + " algorithms)");
+    }
+  }
+  if (!r.preset.empty() && !replay::FindImuPreset(r.preset)) return bad("preset", "expected navigation, tactical or mems");
+  if (auto names = ident::ExpandParameterList(r.params); !names) {
+    Error e = names.error();
+    e.field = "params";
+    return e;
+  }
+  return {};
+}
+
 Expected<IdentifyJob> RunIdentifyJob(const IdentifyRequest& a, const IdentifyJobHooks& hooks) {
+  if (Status s = ValidateIdentifyRequest(a); !s) return s.error();
   if (a.drives.empty()) return Error{ErrorCode::kBadUsage, "identify", 0, "DRIVE", "at least one drive is required"};
   if (a.output.empty()) return Error{ErrorCode::kBadUsage, "identify", 0, "--output", "output folder is required"};
   if (!a.truth.empty() && a.truth.size() != a.drives.size()) {

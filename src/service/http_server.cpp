@@ -213,6 +213,7 @@ struct Route {
 void Send(httplib::Response& res, const Reply& r) {
   res.status = r.status;
   if (r.retry_after_s > 0) res.set_header("Retry-After", std::to_string(r.retry_after_s));
+  if (r.status == 413) res.set_header("Connection", "close");  // the body was not read to its end
   if (!r.content_type.empty()) {
     res.set_content(r.text, r.content_type.c_str());
   } else {
@@ -275,6 +276,16 @@ std::vector<Route> MakeRoutes(Service* svc, Scheduler* sched) {
   // Upload: the body is streamed into a temporary file, never held in memory.
   r.push_back(Route{RouteInfo{"POST", "/v1/drives", R::kSubmitter, true},
                     [svc](Ctx& c) -> Reply {
+                      // cpp-httplib refuses a declared length beyond the limit without
+                      // reading it: say so, rather than "empty body".
+                      if (c.req.has_header("Content-Length")) {
+                        const std::string cl = c.req.get_header_value("Content-Length");
+                        char* end = nullptr;
+                        const unsigned long long n = std::strtoull(cl.c_str(), &end, 10);
+                        if (end && *end == 0 && n > static_cast<unsigned long long>(svc->options().max_body_bytes)) {
+                          return ErrorReply(413, "too_large", "the body exceeds --max-body-mb", "body");
+                        }
+                      }
                       static std::atomic<unsigned long> n{0};
                       const std::string tmp = (fs::path(svc->TempDir()) /
                                                ("upload." + std::to_string(::getpid()) + "." + std::to_string(n++)))
@@ -468,7 +479,11 @@ void Install(httplib::Server& svr, Service* svc, std::vector<Route>* routes) {
     if (!res.body.empty()) return;
     std::string code = "error", msg = "HTTP " + std::to_string(res.status);
     if (res.status == 404) code = "not_found", msg = "no such route";
-    if (res.status == 413) code = "too_large", msg = "the body exceeds --max-body-mb";
+    if (res.status == 413) {
+      // The unread rest of the body must not be parsed as the next request.
+      code = "too_large", msg = "the body exceeds --max-body-mb";
+      res.set_header("Connection", "close");
+    }
     if (res.status == 400) code = "bad_request";
     if (res.status == 405) code = "method_not_allowed";
     Send(res, ErrorReply(res.status, code, msg, ""));
@@ -549,8 +564,13 @@ int RunServer(const ServerOptions& o) {
   } else {
     svr = std::make_unique<httplib::Server>();
   }
-  svr->new_task_queue = [] { return new httplib::ThreadPool(64); };
+  svr->new_task_queue = [] { return new httplib::ThreadPool(128); };
   svr->set_payload_max_length(static_cast<size_t>(o.service.max_body_bytes));
+  // Few new connections: cpp-httplib 0.11 listens with a backlog of 5, and a
+  // connection the server closes after its 5th request races the client's
+  // next request on it (ECONNRESET under 32 concurrent clients).
+  svr->set_keep_alive_max_count(100000);
+  svr->set_keep_alive_timeout(5);  // also bounds how long a SIGTERM waits for idle connections
   svr->set_read_timeout(30, 0);
   svr->set_write_timeout(30, 0);
   Scheduler sched(*svc, o);

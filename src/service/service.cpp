@@ -54,9 +54,30 @@ bool IsSha256(const std::string& s) {
   }
   return true;
 }
-bool ValidDate(const std::string& d) {
-  static const std::regex r("^[0-9]{4}-[0-9]{2}-[0-9]{2}$");
-  return d.empty() || std::regex_match(d, r);
+/// YYYY-MM-DD of a real calendar day (Gregorian).
+bool ValidCalendarDate(const std::string& d) {
+  static const std::regex r("^([0-9]{4})-([0-9]{2})-([0-9]{2})$");
+  std::smatch m;
+  if (!std::regex_match(d, m, r)) return false;
+  const int y = std::stoi(m[1]), mo = std::stoi(m[2]), day = std::stoi(m[3]);
+  static const int days[] = {31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31};
+  if (mo < 1 || mo > 12 || day < 1) return false;
+  const bool leap = (y % 4 == 0 && y % 100 != 0) || y % 400 == 0;
+  return day <= days[mo - 1] + (mo == 2 && leap ? 1 : 0);
+}
+bool ValidDate(const std::string& d) { return d.empty() || ValidCalendarDate(d); }
+/// RFC 3339 UTC as the API writes it (date, or date and time with Z).
+bool ValidTime(const std::string& t) {
+  static const std::regex r("^([0-9]{4}-[0-9]{2}-[0-9]{2})(T([0-9]{2}):([0-9]{2}):([0-9]{2})(\\.[0-9]{1,3})?Z)?$");
+  std::smatch m;
+  if (!std::regex_match(t, m, r) || !ValidCalendarDate(m[1])) return false;
+  if (!m[2].matched) return true;
+  return std::stoi(m[3]) < 24 && std::stoi(m[4]) < 60 && std::stoi(m[5]) < 61;
+}
+bool ValidPair(const std::string& s) {  // START_S:LENGTH_S / PERIOD_S:LENGTH_S
+  static const std::regex r("^[0-9]+(\\.[0-9]*)?:[0-9]+(\\.[0-9]*)?$");
+  if (!std::regex_match(s, r)) return false;
+  return std::stod(s.substr(s.find(':') + 1)) > 0;
 }
 const std::set<std::string>& DriveKinds() {
   static const std::set<std::string> k = {"flight", "car", "static", "walk", "other"};
@@ -196,6 +217,15 @@ const std::set<std::string>& IdentifyOptionKeys() {
   static const std::set<std::string> k = {"params", "priors", "param-config", "solver", "objective", "loss",
                                           "max-rounds", "max-iterations", "max-evals", "threads", "starts",
                                           "restarts", "max-time", "min-gain", "preset", "report"};
+  return k;
+}
+const std::set<std::string>& JobKinds() {
+  static const std::set<std::string> k = {"identify", "replay", "report"};
+  return k;
+}
+std::string JoinKinds() { return "identify, replay or report"; }
+const std::set<std::string>& ReportOptionKeys() {
+  static const std::set<std::string> k = {"job"};
   return k;
 }
 const std::set<std::string>& ReplayOptionKeys() {
@@ -396,7 +426,8 @@ Reply Service::CreateUnit(const Caller& c, const json& body) {
   {
     SQLite::Statement q(*db,
                         "INSERT INTO calibrations(unit, version, state, created_utc, decided_by, decided_utc, comment, "
-                        "config_json) VALUES(?, 0, 'factory', ?, ?, ?, 'factory calibration', ?)");
+                        "qa_json, config_json) VALUES(?, 0, 'factory', ?, ?, ?, 'factory calibration', "
+                        "'{\"pass\":true,\"reasons\":[],\"checks\":[]}', ?)");
     q.bind(1, serial);
     q.bind(2, now);
     q.bind(3, c.token_name);
@@ -447,8 +478,9 @@ Reply Service::ListCalibrations(const std::string& serial) {
 
 Reply Service::GetCalibration(const std::string& serial, const std::string& version) {
   auto v = ParseId(version);
-  if (!v) return ErrorReply(404, "not_found", "no such calibration version", "version");
   auto db = store_->Connect();
+  if (!UnitExists(*db, serial)) return ErrorReply(404, "not_found", "no unit with this serial", "serial");
+  if (!v) return ErrorReply(404, "not_found", "no such calibration version", "version");
   SQLite::Statement q(*db,
                       std::string("SELECT ") + kCalibrationColumns + " FROM calibrations WHERE unit = ? AND version = ?");
   q.bind(1, serial);
@@ -476,8 +508,9 @@ Reply Service::DecideCalibration(const Caller& c, const std::string& serial, con
   if (auto e = CheckObject(body, {"comment"}, {})) return *e;
   if (auto e = CheckString(body, "comment")) return *e;
   auto v = ParseId(version);
-  if (!v) return ErrorReply(404, "not_found", "no such calibration version", "version");
   auto db = store_->Connect();
+  if (!UnitExists(*db, serial)) return ErrorReply(404, "not_found", "no unit with this serial", "serial");
+  if (!v) return ErrorReply(404, "not_found", "no such calibration version", "version");
   WriteTransaction tx(*db);
   SQLite::Statement q(*db, "SELECT state, qa_json FROM calibrations WHERE unit = ? AND version = ?");
   q.bind(1, serial);
@@ -738,6 +771,9 @@ Reply Service::AddUploadedImport(const Caller& c, const std::string& tmp_path, c
 }
 
 Reply Service::ListDrives(const std::string& serial, const std::string& kind, const std::string& tag) {
+  if (!serial.empty() && !std::regex_match(serial, SerialPattern())) return ErrorReply(400, "bad_serial", "not a valid serial", "serial");
+  if (!kind.empty() && !DriveKinds().count(kind)) return ErrorReply(400, "bad_kind", "kind: flight, car, static, walk or other", "kind");
+  if (!tag.empty() && !std::regex_match(tag, NamePattern())) return ErrorReply(400, "bad_tag", "tag: 1-128 of [A-Za-z0-9._:-]", "tag");
   auto db = store_->Connect();
   SQLite::Statement q(*db, std::string("SELECT ") + kDriveColumns +
                                " FROM drives WHERE (?1 = '' OR unit = ?1) AND (?2 = '' OR kind = ?2) ORDER BY created_utc, id");
@@ -772,21 +808,22 @@ Reply Service::GetDrive(const std::string& id) {
 
 Reply Service::SubmitJob(const Caller& c, const json& body) {
   if (auto e = CheckObject(body, {"kind", "unit", "drives", "holdout", "options", "priority", "idempotency_key"},
-                           {"kind", "unit", "drives"})) {
+                           {"kind", "unit"})) {
     return *e;
   }
   if (auto e = CheckString(body, "kind", true)) return *e;
   if (auto e = CheckString(body, "unit", true)) return *e;
   if (auto e = CheckString(body, "idempotency_key")) return *e;
   const std::string kind = body["kind"], unit = body["unit"];
-  if (kind != "identify" && kind != "replay") {
-    return ErrorReply(400, "bad_kind", "kind: identify or replay (allan, calibrate-static and report are CLI-only "
-                      "in this version)", "kind");
+  if (!JobKinds().count(kind)) {
+    return ErrorReply(400, "bad_kind", "kind: " + JoinKinds() + " (allan and calibrate-static are CLI-only in this version)",
+                      "kind");
   }
+  if (kind != "report" && !body.contains("drives")) return ErrorReply(400, "missing_field", "required field is missing", "drives");
   if (!std::regex_match(unit, SerialPattern())) return ErrorReply(400, "bad_serial", "not a valid serial", "unit");
   json options = body.value("options", json::object());
   if (!options.is_object()) return ErrorReply(400, "wrong_type", "must be an object", "options");
-  const auto& allowed = kind == "identify" ? IdentifyOptionKeys() : ReplayOptionKeys();
+  const auto& allowed = kind == "identify" ? IdentifyOptionKeys() : kind == "replay" ? ReplayOptionKeys() : ReportOptionKeys();
   for (auto it = options.begin(); it != options.end(); ++it) {
     if (!allowed.count(it.key())) return ErrorReply(400, "unknown_field", "not an option of " + kind + " jobs", "options." + it.key());
   }
@@ -801,7 +838,26 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
     probe["output"] = "x";
     auto req = solvers::IdentifyRequestFromJson(probe, "options");
     if (!req) return ErrorReply(400, "bad_option", req.error().message, "options." + req.error().field);
+    if (Status v = solvers::ValidateIdentifyRequest(*req); !v) {
+      return ErrorReply(400, "bad_option", v.error().message, "options." + v.error().field);
+    }
+  } else if (kind == "report") {
+    if (!options.contains("job") || !options["job"].is_number_integer()) {
+      return ErrorReply(400, "missing_field", "a report job names the finished job to report on: options.job (an id)",
+                        "options.job");
+    }
+    if (body.contains("drives") || body.contains("holdout")) {
+      return ErrorReply(400, "unknown_field", "a report job takes the drives of options.job", "drives");
+    }
   } else {
+    if (options.contains("preset") && options["preset"].is_string() &&
+        !replay::FindImuPreset(options["preset"].get<std::string>())) {
+      return ErrorReply(400, "bad_option", "expected navigation, tactical or mems", "options.preset");
+    }
+    if (options.contains("outage-every") && options["outage-every"].is_string() &&
+        !ValidPair(options["outage-every"])) {
+      return ErrorReply(400, "bad_option", "expected PERIOD_S:LENGTH_S, LENGTH_S > 0", "options.outage-every");
+    }
     if (options.contains("preset") && !options["preset"].is_string()) return ErrorReply(400, "wrong_type", "must be a string", "options.preset");
     if (options.contains("outage-every") && !options["outage-every"].is_string()) {
       return ErrorReply(400, "wrong_type", "must be a string PERIOD_S:LENGTH_S", "options.outage-every");
@@ -814,6 +870,7 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
       }
       for (const auto& o : options["outage"]) {
         if (!o.is_string()) return ErrorReply(400, "wrong_type", "must be an array of strings", "options.outage");
+        if (!ValidPair(o)) return ErrorReply(400, "bad_option", "expected START_S:LENGTH_S, LENGTH_S > 0", "options.outage");
       }
     }
   }
@@ -854,6 +911,19 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
   json drives, holdout;
   if (auto e = check_drives("drives", &drives)) return *e;
   if (auto e = check_drives("holdout", &holdout)) return *e;
+  if (kind == "report") {
+    // The drives of the job reported on (provenance; the report shows the
+    // replayed drive's GNSS and raw signals).
+    SQLite::Statement q(*db, "SELECT unit, state, drives_json, kind FROM jobs WHERE id = ?");
+    q.bind(1, options["job"].get<int64_t>());
+    if (!q.executeStep()) return ErrorReply(404, "not_found", "no job with this id", "options.job");
+    if (Str(q, 0) != unit) return ErrorReply(400, "other_unit", "job of unit " + Str(q, 0), "options.job");
+    if (Str(q, 1) != "succeeded" && Str(q, 1) != "cancelled") {
+      return ErrorReply(409, "not_finished", "the job is " + Str(q, 1) + ": nothing to report yet", "options.job");
+    }
+    if (Str(q, 3) == "report") return ErrorReply(400, "bad_option", "a report job cannot report on a report job", "options.job");
+    drives = ParseStored(Str(q, 2));
+  }
   if (drives.empty()) return ErrorReply(400, "missing_field", "at least one drive", "drives");
   if (kind == "replay" && (drives.size() != 1 || !holdout.empty())) {
     return ErrorReply(400, "bad_request", "a replay job has exactly one drive and no holdout", "drives");
@@ -939,6 +1009,12 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
 }
 
 Reply Service::ListJobs(const std::string& state, const std::string& unit, const std::string& kind) {
+  static const std::set<std::string> states = {"queued", "running", "succeeded", "failed", "cancelled"};
+  if (!state.empty() && !states.count(state)) {
+    return ErrorReply(400, "bad_state", "state: queued, running, succeeded, failed or cancelled", "state");
+  }
+  if (!unit.empty() && !std::regex_match(unit, SerialPattern())) return ErrorReply(400, "bad_serial", "not a valid serial", "unit");
+  if (!kind.empty() && !JobKinds().count(kind)) return ErrorReply(400, "bad_kind", "kind: " + JoinKinds(), "kind");
   auto db = store_->Connect();
   SQLite::Statement q(*db, std::string("SELECT ") + kJobColumns +
                                " FROM jobs WHERE (?1 = '' OR state = ?1) AND (?2 = '' OR unit = ?2) AND "
@@ -1191,8 +1267,7 @@ json QaVerdict(const json& qa, double tol) {
 }
 
 Reply Service::QaExport(const std::string& since) {
-  static const std::regex t("^[0-9]{4}-[0-9]{2}-[0-9]{2}(T[0-9]{2}:[0-9]{2}:[0-9]{2}(\\.[0-9]{1,3})?Z)?$");
-  if (!since.empty() && !std::regex_match(since, t)) {
+  if (!since.empty() && !ValidTime(since)) {
     return ErrorReply(400, "bad_time", "since: RFC 3339 UTC, e.g. 2026-12-17T00:00:00Z", "since");
   }
   auto db = store_->Connect();

@@ -17,7 +17,7 @@ CREATE TABLE units(
   created_utc TEXT NOT NULL);
 CREATE TABLE jobs(
   id INTEGER PRIMARY KEY AUTOINCREMENT,
-  kind TEXT NOT NULL CHECK(kind IN ('identify','replay')),
+  kind TEXT NOT NULL CHECK(kind IN ('identify','replay','report','allan','calibrate-static')),
   state TEXT NOT NULL CHECK(state IN ('queued','running','succeeded','failed','cancelled')),
   unit TEXT NOT NULL REFERENCES units(serial),
   drives_json TEXT NOT NULL,

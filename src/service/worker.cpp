@@ -209,6 +209,37 @@ int RunWorker(const ServiceOptions& options, int64_t id) {
     samples_replayed = per_eval * res->result.evaluations;
     std::ifstream in(work / "out" / "qa.json");
     qa = json::parse(in, nullptr, false);
+  } else if (job.kind == "report") {
+    // The report of a finished job: its artifacts laid out as its run
+    // folder, then the same report code as `sinsid report RUN --drive D`.
+    const int64_t source = opts["job"].get<int64_t>();
+    auto src = svc->JobJson(source, nullptr);
+    if (!src) {
+      FinishFailed(*svc, id, "job " + std::to_string(source) + " is gone", wall());
+      return 1;
+    }
+    const fs::path run = work / "run";
+    fs::create_directories(run, ec);
+    for (const auto& [name, sha] : (*src)["artifacts"].items()) {
+      if (name == "report.html") continue;
+      fs::create_hard_link(svc->ArtifactPath(sha), run / name, ec);
+      if (ec) fs::copy_file(svc->ArtifactPath(sha), run / name, ec);
+      if (ec) {
+        FinishFailed(*svc, id, "cannot lay out artifact " + name + ": " + ec.message(), wall());
+        return 1;
+      }
+    }
+    report::ReportOptions ropt = solvers::RunReportOptions(options.tool_version);
+    if ((*src)["kind"] == "replay") {
+      auto d = io::ReadDriveFile(svc->ArtifactPath((*src)["drives"][0]));
+      if (d) report_drive = std::move(*d);
+    }
+    if (report_drive) ropt.drive = &*report_drive;
+    report::ReportInfo info;
+    if (Status s = report::WriteReport(run.string(), (work / "out" / "report.html").string(), ropt, &info); !s) {
+      FinishFailed(*svc, id, "report: " + s.error().ToString(), wall());
+      return 1;
+    }
   } else {
     // kind "replay": the drive through the unit's calibration, as `sinsid replay`.
     const std::string drive_path = svc->ArtifactPath(job.drives[0]);

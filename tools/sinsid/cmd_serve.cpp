@@ -95,7 +95,8 @@ void Register_serve(CLI::App& app, CommandRegistry& reg) {
     reg.action = [a, open]() -> int {
       auto s = open();
       if (!s) return 1;
-      for (const auto& t : s->ListTokens().body["tokens"]) std::cout << t.dump() << "\n";
+      const service::Reply tokens = s->ListTokens();  // kept alive for the loop
+      for (const auto& t : tokens.body["tokens"]) std::cout << t.dump() << "\n";
       return 0;
     };
   });

@@ -31,6 +31,10 @@ struct IdentifyRequest {
   bool force = false;                ///< replace existing output files
 };
 
+/// Ranges and names of the options (not the files): a flag name in `field`.
+/// RunIdentifyJob checks it first; a service checks it at submission.
+Status ValidateIdentifyRequest(const IdentifyRequest& r);
+
 /// From a JSON object whose keys are the flag names without "--" ("drives",
 /// "holdout", "truth", "config", "preset", "params", "priors", "param-config",
 /// "solver", "objective", "loss", "max-rounds", "max-iterations", "max-evals",
