@@ -163,7 +163,7 @@ add_custom_command(OUTPUT ${PROJECT_BINARY_DIR}/openapi_embed.cpp
 file(GLOB sinsid_service_srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/service/*.cpp)
 add_library(sinsid_service STATIC ${sinsid_service_srcs} ${PROJECT_BINARY_DIR}/openapi_embed.cpp)
 target_include_directories(sinsid_service PUBLIC ${PROJECT_SOURCE_DIR}/include PRIVATE ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(sinsid_service PUBLIC sinsid_solvers SQLiteCpp PkgConfig::HTTPLIB OpenSSL::Crypto Threads::Threads
+target_link_libraries(sinsid_service PUBLIC sinsid_solvers sinsid_noise SQLiteCpp PkgConfig::HTTPLIB OpenSSL::Crypto Threads::Threads
                       PRIVATE sinsid_flags)
 sinsid_use_pch(sinsid_service lib)
 list(APPEND SINSID_COMPONENTS sinsid_service)

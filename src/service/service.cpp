@@ -23,6 +23,8 @@
 #include "sinsid/core/hash.hpp"
 #include "sinsid/io/drive_file.hpp"
 #include "sinsid/io/importers.hpp"
+#include "sinsid/noise/allan_job.hpp"
+#include "sinsid/noise/static_calibration_job.hpp"
 #include "sinsid/replay/preset.hpp"
 #include "sinsid/replay/replay.hpp"
 #include "sinsid/solvers/identify_job.hpp"
@@ -220,10 +222,22 @@ const std::set<std::string>& IdentifyOptionKeys() {
   return k;
 }
 const std::set<std::string>& JobKinds() {
-  static const std::set<std::string> k = {"identify", "replay", "report"};
+  static const std::set<std::string> k = {"identify", "replay", "report", "allan", "calibrate-static"};
   return k;
 }
-std::string JoinKinds() { return "identify, replay or report"; }
+std::string JoinKinds() { return "identify, replay, report, allan or calibrate-static"; }
+/// allan of static drives (the .sdrv inputs are the job's drives).
+const std::set<std::string>& AllanOptionKeys() {
+  static const std::set<std::string> k = {"points-per-octave", "gm-terms", "robust", "outlier-k", "report"};
+  return k;
+}
+/// calibrate-static: the imu_tk-format files are paths under the import root.
+const std::set<std::string>& StaticCalibrationOptionKeys() {
+  static const std::set<std::string> k = {"acc", "gyro", "gravity", "init-static-s", "offset-counts",
+                                          "acc-counts-per-si", "gyro-counts-per-si", "gyro-cost", "acc-samples",
+                                          "rescale-counts", "allow-implausible"};
+  return k;
+}
 const std::set<std::string>& ReportOptionKeys() {
   static const std::set<std::string> k = {"job"};
   return k;
@@ -641,6 +655,26 @@ Reply Service::AddDriveFile(const Caller& c, const std::string& tmp_path, const 
   return r;
 }
 
+std::optional<Reply> Service::ImportPath(const std::string& rel, const std::string& field, std::string* out) const {
+  if (options_.import_root.empty()) return ErrorReply(403, "no_import_root", "this server has no --import-root", field);
+  // Paths stay under the import root, also through symbolic links.
+  const fs::path p(rel);
+  if (rel.empty() || p.is_absolute()) return ErrorReply(400, "bad_path", "a path relative to the import root", field);
+  for (const auto& part : p) {
+    if (part == "..") return ErrorReply(400, "bad_path", "'..' is not allowed", field);
+  }
+  std::error_code ec;
+  const fs::path root = fs::weakly_canonical(options_.import_root, ec);
+  const fs::path full = fs::weakly_canonical(root / p, ec);
+  const std::string fr = full.string(), rr = root.string();
+  if (ec || fr.compare(0, rr.size(), rr) != 0 || (fr.size() > rr.size() && fr[rr.size()] != '/')) {
+    return ErrorReply(400, "bad_path", "outside the import root", field);
+  }
+  if (!fs::exists(full, ec)) return ErrorReply(404, "not_found", "no such file under the import root", field);
+  *out = full.string();
+  return std::nullopt;
+}
+
 Reply Service::RegisterDrive(const Caller& c, const json& body) {
   if (options_.import_root.empty()) {
     return ErrorReply(403, "no_import_root", "this server has no --import-root", "path");
@@ -652,32 +686,15 @@ Reply Service::RegisterDrive(const Caller& c, const json& body) {
     if (auto e = CheckString(body, k)) return *e;
   }
   if (body.contains("tags") && !body["tags"].is_array()) return ErrorReply(400, "wrong_type", "must be an array", "tags");
-  // Paths stay under the import root, also through symbolic links.
-  const fs::path root = fs::weakly_canonical(options_.import_root);
-  auto under_root = [&](const std::string& rel, const std::string& field, fs::path* out) -> std::optional<Reply> {
-    const fs::path p(rel);
-    if (rel.empty() || p.is_absolute()) return ErrorReply(400, "bad_path", "a path relative to the import root", field);
-    for (const auto& part : p) {
-      if (part == "..") return ErrorReply(400, "bad_path", "'..' is not allowed", field);
-    }
-    std::error_code ec;
-    const fs::path full = fs::weakly_canonical(root / p, ec);
-    const std::string fr = full.string(), rr = root.string();
-    if (ec || fr.compare(0, rr.size(), rr) != 0 || (fr.size() > rr.size() && fr[rr.size()] != '/')) {
-      return ErrorReply(400, "bad_path", "outside the import root", field);
-    }
-    if (!fs::exists(full, ec)) return ErrorReply(404, "not_found", "no such file under the import root", field);
-    *out = full;
-    return std::nullopt;
-  };
-  fs::path data;
-  if (auto e = under_root(body["path"], "path", &data)) return *e;
+  std::string data_path;
+  if (auto e = ImportPath(body["path"], "path", &data_path)) return *e;
+  const fs::path data(data_path);
   std::vector<std::string> inputs;
   const std::string format = body.value("format", std::string("sdrv"));
   if (body.contains("mapping")) {
-    fs::path m;
-    if (auto e = under_root(body["mapping"], "mapping", &m)) return *e;
-    inputs.push_back(m.string());
+    std::string m;
+    if (auto e = ImportPath(body["mapping"], "mapping", &m)) return *e;
+    inputs.push_back(m);
   }
   inputs.push_back(data.string());
   std::string tags;
@@ -736,19 +753,9 @@ Reply Service::AddUploadedImport(const Caller& c, const std::string& tmp_path, c
     // The mapping is a file the operator put under the import root (or one
     // of datasets/mappings copied there): never a path from the request body.
     if (mapping.empty()) return ErrorReply(400, "missing_field", "a csv upload needs mapping=PATH under --import-root", "mapping");
-    if (options_.import_root.empty()) return ErrorReply(403, "no_import_root", "this server has no --import-root", "mapping");
-    const fs::path rel(mapping);
-    bool dots = rel.is_absolute();
-    for (const auto& part : rel) dots = dots || part == "..";
-    std::error_code ec;
-    const fs::path root = fs::weakly_canonical(options_.import_root, ec);
-    const fs::path full = fs::weakly_canonical(root / rel, ec);
-    const std::string fr = full.string(), rr = root.string();
-    if (dots || ec || fr.compare(0, rr.size(), rr) != 0 || (fr.size() > rr.size() && fr[rr.size()] != '/')) {
-      return ErrorReply(400, "bad_path", "mapping: a path relative to the import root", "mapping");
-    }
-    if (!fs::exists(full)) return ErrorReply(404, "not_found", "no such mapping under the import root", "mapping");
-    inputs.push_back(full.string());
+    std::string m;
+    if (auto e = ImportPath(mapping, "mapping", &m)) return *e;
+    inputs.push_back(m);
   } else if (!mapping.empty()) {
     return ErrorReply(400, "unknown_field", "mapping is for format csv only", "mapping");
   }
@@ -819,11 +826,17 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
     return ErrorReply(400, "bad_kind", "kind: " + JoinKinds() + " (allan and calibrate-static are CLI-only in this version)",
                       "kind");
   }
-  if (kind != "report" && !body.contains("drives")) return ErrorReply(400, "missing_field", "required field is missing", "drives");
+  if (kind != "report" && kind != "calibrate-static" && !body.contains("drives")) {
+    return ErrorReply(400, "missing_field", "required field is missing", "drives");
+  }
   if (!std::regex_match(unit, SerialPattern())) return ErrorReply(400, "bad_serial", "not a valid serial", "unit");
   json options = body.value("options", json::object());
   if (!options.is_object()) return ErrorReply(400, "wrong_type", "must be an object", "options");
-  const auto& allowed = kind == "identify" ? IdentifyOptionKeys() : kind == "replay" ? ReplayOptionKeys() : ReportOptionKeys();
+  const auto& allowed = kind == "identify"           ? IdentifyOptionKeys()
+                        : kind == "replay"           ? ReplayOptionKeys()
+                        : kind == "allan"            ? AllanOptionKeys()
+                        : kind == "calibrate-static" ? StaticCalibrationOptionKeys()
+                                                     : ReportOptionKeys();
   for (auto it = options.begin(); it != options.end(); ++it) {
     if (!allowed.count(it.key())) return ErrorReply(400, "unknown_field", "not an option of " + kind + " jobs", "options." + it.key());
   }
@@ -841,6 +854,31 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
     if (Status v = solvers::ValidateIdentifyRequest(*req); !v) {
       return ErrorReply(400, "bad_option", v.error().message, "options." + v.error().field);
     }
+  } else if (kind == "allan") {
+    json probe = options;
+    if (probe.contains("report") && !probe["report"].is_boolean()) {
+      return ErrorReply(400, "wrong_type", "must be a boolean", "options.report");
+    }
+    probe.erase("report");
+    probe["inputs"] = json::array({"x"});
+    probe["output"] = "x";
+    auto req = noise::AllanRequestFromJson(probe, "options");
+    if (!req) return ErrorReply(400, "bad_option", req.error().message, "options." + req.error().field);
+  } else if (kind == "calibrate-static") {
+    if (body.contains("drives") || body.contains("holdout")) {
+      return ErrorReply(400, "unknown_field", "calibrate-static reads options.acc and options.gyro (imu_tk files)", "drives");
+    }
+    json probe = options;
+    for (const char* k : {"acc", "gyro"}) {
+      if (!probe.contains(k) || !probe[k].is_string()) {
+        return ErrorReply(400, "missing_field", "a path under --import-root", std::string("options.") + k);
+      }
+      std::string full;
+      if (auto e = ImportPath(probe[k], std::string("options.") + k, &full)) return *e;
+    }
+    probe["output"] = "x";
+    auto req = noise::StaticCalibrationRequestFromJson(probe, "options");
+    if (!req) return ErrorReply(400, "bad_option", req.error().message, "options." + req.error().field);
   } else if (kind == "report") {
     if (!options.contains("job") || !options["job"].is_number_integer()) {
       return ErrorReply(400, "missing_field", "a report job names the finished job to report on: options.job (an id)",
@@ -924,7 +962,7 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
     if (Str(q, 3) == "report") return ErrorReply(400, "bad_option", "a report job cannot report on a report job", "options.job");
     drives = ParseStored(Str(q, 2));
   }
-  if (drives.empty()) return ErrorReply(400, "missing_field", "at least one drive", "drives");
+  if (drives.empty() && kind != "calibrate-static") return ErrorReply(400, "missing_field", "at least one drive", "drives");
   if (kind == "replay" && (drives.size() != 1 || !holdout.empty())) {
     return ErrorReply(400, "bad_request", "a replay job has exactly one drive and no holdout", "drives");
   }

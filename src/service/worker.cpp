@@ -19,6 +19,8 @@
 
 #include "sinsid/core/atomic_file.hpp"
 #include "sinsid/io/drive_file.hpp"
+#include "sinsid/noise/allan_job.hpp"
+#include "sinsid/noise/static_calibration_job.hpp"
 #include "sinsid/replay/preset.hpp"
 #include "sinsid/replay/replay.hpp"
 #include "sinsid/service/service.hpp"
@@ -209,6 +211,45 @@ int RunWorker(const ServiceOptions& options, int64_t id) {
     samples_replayed = per_eval * res->result.evaluations;
     std::ifstream in(work / "out" / "qa.json");
     qa = json::parse(in, nullptr, false);
+  } else if (job.kind == "allan") {
+    // `sinsid allan DRIVE.sdrv... -o OUT`: the same library call.
+    json req = opts;
+    req.erase("report");
+    req["inputs"] = paths(job.drives);
+    req["format"] = "sdrv";
+    req["output"] = (work / "out").string();
+    auto r = noise::AllanRequestFromJson(req, "job " + std::to_string(id));
+    if (!r) {
+      FinishFailed(*svc, id, r.error().ToString(), wall());
+      return 2;
+    }
+    if (Status s = noise::RunAllanJob(*r); !s) {
+      FinishFailed(*svc, id, s.error().ToString(), wall());
+      return s.error().ExitStatus();
+    }
+  } else if (job.kind == "calibrate-static") {
+    // `sinsid calibrate-static --acc A --gyro G -o OUT`, A and G under the
+    // import root (checked again: the root may have changed since submission).
+    json req = opts;
+    for (const char* k : {"acc", "gyro"}) {
+      std::string full;
+      if (auto e = svc->ImportPath(req[k].get<std::string>(), std::string("options.") + k, &full)) {
+        FinishFailed(*svc, id, (*e).body["error"]["message"].get<std::string>() + " (options." + k + ")", wall());
+        return 2;
+      }
+      req[k] = full;
+    }
+    req["output"] = (work / "out").string();
+    auto r = noise::StaticCalibrationRequestFromJson(req, "job " + std::to_string(id));
+    if (!r) {
+      FinishFailed(*svc, id, r.error().ToString(), wall());
+      return 2;
+    }
+    auto res = noise::RunStaticCalibrationJob(*r, [](const std::string& f) { std::fprintf(stderr, "%s\n", f.c_str()); });
+    if (!res) {
+      FinishFailed(*svc, id, res.error().ToString(), wall());
+      return res.error().ExitStatus();
+    }
   } else if (job.kind == "report") {
     // The report of a finished job: its artifacts laid out as its run
     // folder, then the same report code as `sinsid report RUN --drive D`.

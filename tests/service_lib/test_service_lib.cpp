@@ -11,6 +11,9 @@
 #include "sinsid/core/atomic_file.hpp"
 #include "sinsid/core/hash.hpp"
 #include "sinsid/io/drive_file.hpp"
+#include "sinsid/noise/allan_job.hpp"
+#include "sinsid/noise/static_calibration_job.hpp"
+#include "sinsid/solvers/identify_job.hpp"
 #include "sinsid/service/service.hpp"
 #include "../src/service/store.hpp"
 
@@ -217,6 +220,112 @@ TEST_F(ServiceLib, OneApprovedVersionAndApprovalNeedsAPassingVerdict) {
   // The database itself holds "one approved version per unit".
   auto db = svc_->store().Connect();
   EXPECT_THROW(db->exec("UPDATE calibrations SET state = 'approved' WHERE unit = 'U1' AND version = 2"), SQLite::Exception);
+}
+
+std::string ReadFile(const std::string& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), {});
+}
+
+/// A job through RunWorker (the worker process's function, in process here)
+/// gives the bytes of the direct library call with the same request.
+TEST_F(ServiceLib, WorkerJobsAreTheLibraryCallsByteForByte) {
+  const std::string d = UnitWithDrive("U1");
+  const json opts = {{"params", "gnss.all.sigma_scale,gyro.z.scale_factor_ppm"}, {"max-evals", 12},
+                     {"max-iterations", 3}, {"max-rounds", 1}};
+  Reply sub = svc_->SubmitJob(admin_, {{"kind", "identify"}, {"unit", "U1"}, {"drives", {d}}, {"options", opts}});
+  ASSERT_EQ(sub.status, 201) << sub.body.dump();
+  const int64_t id = sub.body["id"];
+  ASSERT_EQ(svc_->ClaimNextJob(), id);
+  ASSERT_EQ(RunWorker(opt_, id), 0);
+  json job = svc_->GetJob(std::to_string(id)).body;
+  ASSERT_EQ(job["state"], "succeeded") << job.dump();
+  EXPECT_EQ(job["calibration_version"], 1);
+  EXPECT_GT(svc_->GetJob(std::to_string(id)).body["progress"].size(), 0u);
+  // The direct call, config = the unit's (factory) calibration as a file.
+  const std::string cfg = (dir_ / "factory.json").string();
+  ASSERT_TRUE(core::WriteFileAtomic(cfg, "{}").ok());
+  json rq = opts;
+  rq["drives"] = {svc_->ArtifactPath(d)};
+  rq["config"] = cfg;
+  rq["output"] = (dir_ / "direct").string();
+  auto req = solvers::IdentifyRequestFromJson(rq, "test");
+  ASSERT_TRUE(req.ok());
+  ASSERT_TRUE(solvers::RunIdentifyJob(*req).ok());
+  for (const char* f : {"calibration.json", "trace.csv"}) {
+    EXPECT_EQ(ReadFile(svc_->ArtifactPath(job["artifacts"][f])), ReadFile((dir_ / "direct" / f).string())) << f;
+  }
+  // The proposal is that calibration, with a row per parameter.
+  json cal = svc_->GetCalibration("U1", "1").body;
+  EXPECT_EQ(cal["state"], "proposed");
+  EXPECT_EQ(cal["config"].dump(), json::parse(ReadFile((dir_ / "direct" / "calibration.json").string())).dump());
+  ASSERT_EQ(cal["parameters"].size(), 2u);
+  for (const auto& p : cal["parameters"]) {
+    EXPECT_DOUBLE_EQ(p["delta"].get<double>(), p["value"].get<double>() - p["previous"].get<double>()) << p.dump();
+  }
+
+  // allan of a drive, as `sinsid allan DRIVE --format sdrv`.
+  sub = svc_->SubmitJob(admin_, {{"kind", "allan"}, {"unit", "U1"}, {"drives", {d}}, {"options", {{"gm-terms", 1}}}});
+  ASSERT_EQ(sub.status, 201) << sub.body.dump();
+  ASSERT_EQ(svc_->ClaimNextJob(), sub.body["id"].get<int64_t>());
+  ASSERT_EQ(RunWorker(opt_, sub.body["id"]), 0);
+  job = svc_->GetJob(std::to_string(sub.body["id"].get<int64_t>())).body;
+  ASSERT_EQ(job["state"], "succeeded") << job.dump();
+  auto areq = noise::AllanRequestFromJson({{"inputs", {svc_->ArtifactPath(d)}}, {"format", "sdrv"}, {"gm-terms", 1},
+                                           {"output", (dir_ / "allan").string()}}, "test");
+  ASSERT_TRUE(areq.ok());
+  ASSERT_TRUE(noise::RunAllanJob(*areq).ok());
+  EXPECT_EQ(ReadFile(svc_->ArtifactPath(job["artifacts"]["noise-priors.json"])),
+            ReadFile((dir_ / "allan" / "noise-priors.json").string()));
+  EXPECT_EQ(svc_->SubmitJob(admin_, {{"kind", "allan"}, {"unit", "U1"}, {"drives", {d}}, {"options", {{"gm-terms", "x"}}}})
+                .body["error"]["field"], "options.gm-terms");
+
+  // A report job on the identification's artifacts.
+  sub = svc_->SubmitJob(admin_, {{"kind", "report"}, {"unit", "U1"}, {"options", {{"job", id}}}});
+  ASSERT_EQ(sub.status, 201) << sub.body.dump();
+  ASSERT_EQ(svc_->ClaimNextJob(), sub.body["id"].get<int64_t>());
+  if (RunWorker(opt_, sub.body["id"]) == 0) {
+    job = svc_->GetJob(std::to_string(sub.body["id"].get<int64_t>())).body;
+    EXPECT_EQ(job["state"], "succeeded") << job.dump();
+    EXPECT_GT(ReadFile(svc_->ArtifactPath(job["artifacts"]["report.html"])).size(), 10000u);
+  } else {
+    // Only without `npm ci` in web/ (no uPlot): then the error says so.
+    job = svc_->GetJob(std::to_string(sub.body["id"].get<int64_t>())).body;
+    EXPECT_NE(job["error"].get<std::string>().find("npm"), std::string::npos) << job.dump();
+  }
+}
+
+TEST_F(ServiceLib, CalibrateStaticReadsOnlyUnderTheImportRoot) {
+  // Canonical: the service records the resolved input paths.
+  const fs::path data = fs::weakly_canonical(fs::path(SINSID_SHARED_DATASETS) / "imu_tk-xsens-multipos");
+  if (!fs::exists(data / "xsens_acc.mat")) GTEST_SKIP() << "shared xsens data absent";
+  svc_.reset();
+  opt_.import_root = data.string();
+  std::string err;
+  svc_ = Service::Open(opt_, &err);
+  ASSERT_EQ(svc_->CreateUnit(admin_, {{"serial", "X1"}, {"model", "xsens"}, {"factory_calibration", json::object()}}).status, 201);
+  const json opts = {{"acc", "xsens_acc.mat"}, {"gyro", "xsens_gyro.mat"}, {"offset-counts", 32768}, {"gyro-counts-per-si", 6258}};
+  Reply bad = svc_->SubmitJob(admin_, {{"kind", "calibrate-static"}, {"unit", "X1"}, {"options", {{"acc", "../x"}, {"gyro", "g"}}}});
+  EXPECT_EQ(bad.status, 400);
+  EXPECT_EQ(bad.body["error"]["field"], "options.acc");
+  Reply sub = svc_->SubmitJob(admin_, {{"kind", "calibrate-static"}, {"unit", "X1"}, {"options", opts}});
+  ASSERT_EQ(sub.status, 201) << sub.body.dump();
+  ASSERT_EQ(svc_->ClaimNextJob(), sub.body["id"].get<int64_t>());
+  ASSERT_EQ(RunWorker(opt_, sub.body["id"]), 0);
+  json job = svc_->GetJob(std::to_string(sub.body["id"].get<int64_t>())).body;
+  ASSERT_EQ(job["state"], "succeeded") << job.dump();
+  json rq = opts;
+  rq["acc"] = (data / "xsens_acc.mat").string();
+  rq["gyro"] = (data / "xsens_gyro.mat").string();
+  rq["output"] = (dir_ / "direct").string();
+  auto req = noise::StaticCalibrationRequestFromJson(rq, "test");
+  ASSERT_TRUE(req.ok());
+  ASSERT_TRUE(noise::RunStaticCalibrationJob(*req).ok());
+  for (const auto& e : fs::directory_iterator(dir_ / "direct")) {
+    const std::string name = e.path().filename().string();
+    ASSERT_TRUE(job["artifacts"].contains(name)) << name;
+    EXPECT_EQ(ReadFile(svc_->ArtifactPath(job["artifacts"][name])), ReadFile(e.path().string())) << name;
+  }
 }
 
 TEST(QaVerdict, HoldoutThatGotWorseFailsAndNamesTheDrive) {

@@ -99,6 +99,9 @@ class Service {
                           const std::string& mapping, const std::string& serial, const std::string& kind,
                           const std::string& date, const std::string& tags, const std::string& filename);
   Reply RegisterDrive(const Caller& c, const nlohmann::json& body);
+  /// A path relative to --import-root, resolved (through links) and kept
+  /// under it; the error reply names `field`.
+  std::optional<Reply> ImportPath(const std::string& rel, const std::string& field, std::string* out) const;
   Reply ListDrives(const std::string& serial, const std::string& kind, const std::string& tag);
   Reply GetDrive(const std::string& id);
 
