@@ -1,7 +1,7 @@
 # End-to-end tests of `sinsid serve` (docs/service.md): python3 unittest
 # files, each `python3 test_X.py SINSID SRC_DIR WORK_DIR`. Registered only
 # with the service library and a python3 that has requests and jsonschema
-# (referencing). tests/CMakeLists.txt adds this folder by its glob.
+# (referencing when jsonschema >= 4.18, else RefResolver: Debian 12's 4.10). tests/CMakeLists.txt adds this folder by its glob.
 if(NOT TARGET sinsid_service)
   return()
 endif()
@@ -9,7 +9,7 @@ find_program(SINSID_PYTHON3_SERVICE python3)
 if(NOT SINSID_PYTHON3_SERVICE)
   return()
 endif()
-execute_process(COMMAND ${SINSID_PYTHON3_SERVICE} -c "import requests, jsonschema, referencing"
+execute_process(COMMAND ${SINSID_PYTHON3_SERVICE} -c "import requests, jsonschema"
                 RESULT_VARIABLE sinsid_service_py_rc OUTPUT_QUIET ERROR_QUIET)
 if(NOT sinsid_service_py_rc EQUAL 0)
   message(STATUS "tests/service: python3 lacks requests/jsonschema; service tests not registered")

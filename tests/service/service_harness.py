@@ -430,36 +430,110 @@ def sse_events(resp):
 
 
 # schemas -------------------------------------------------------------------
+def _have_referencing():
+    try:
+        import referencing  # noqa: F401  (jsonschema >= 4.18)
+        return True
+    except ImportError:
+        return False
+
+
+_ABS = "https://sinsid.invalid/"
+
+
+def _abs(uri):
+    """The fallback store uses absolute uris: RefResolver's urljoin of a
+    relative "sinsid/x.json" onto a relative scope doubles the folder."""
+    return _ABS + uri[len("sinsid/"):] if uri.startswith("sinsid/") else uri
+
+
+class _Store(dict):
+    """Fallback registry for jsonschema < 4.18 (Debian 12 ships 4.10, without
+    `referencing`): absolute uri -> document, resolved through RefResolver."""
+
+    def with_resource(self, uri, doc):
+        out = _Store(self)
+        out[_abs(uri)] = _scope_abs(doc)
+        return out
+
+
+def _scope_abs(doc):
+    if isinstance(doc, dict) and isinstance(doc.get("$id"), str):
+        doc = dict(doc)
+        doc["$id"] = _abs(doc["$id"])
+    return doc
+
+
+def resolve_ref(registry, base, ref):
+    """Resolve `ref` against the document at `base` (raises when it does not)."""
+    if isinstance(registry, _Store):
+        from jsonschema import RefResolver
+        RefResolver(base_uri=_abs(base), referrer=registry[_abs(base)], store=dict(registry)).resolve(ref)
+    else:
+        registry.resolver(base_uri=base).lookup(ref)
+
+
 def schema_registry():
-    """referencing.Registry of schemas/*.json under their $id and under
-    sinsid/<file name> (the base of openapi.json's relative refs)."""
-    from referencing import Registry, Resource
-    from referencing.jsonschema import DRAFT202012
-    resources = []
+    """Schemas/*.json under their $id and under sinsid/<file name> (the base
+    of openapi.json's relative refs): a referencing.Registry when available,
+    else a uri -> document store for RefResolver."""
+    docs = []
     sd = os.path.join(SRC, "schemas")
     for fn in sorted(os.listdir(sd)):
         if not fn.endswith(".json"):
             continue
         with open(os.path.join(sd, fn)) as f:
             doc = json.load(f)
-        res = Resource.from_contents(doc, default_specification=DRAFT202012)
         uris = {"sinsid/" + fn}
         if isinstance(doc, dict) and isinstance(doc.get("$id"), str):
             uris.add(doc["$id"])
-        for u in uris:
-            resources.append((u, res))
-    return Registry().with_resources(resources)
+        docs += [(u, doc) for u in uris]
+    if not _have_referencing():
+        return _Store((_abs(u), _scope_abs(d)) for u, d in docs)
+    from referencing import Registry, Resource
+    from referencing.jsonschema import DRAFT202012
+    return Registry().with_resources([(u, Resource.from_contents(d, default_specification=DRAFT202012)) for u, d in docs])
 
 
-def load_schema(name):
-    with open(os.path.join(SRC, "schemas", name)) as f:
-        return json.load(f)
+def registry_with(registry, uri, doc):
+    """The registry plus one document under `uri`."""
+    if isinstance(registry, _Store):
+        return registry.with_resource(uri, doc)
+    from referencing import Resource
+    from referencing.jsonschema import DRAFT202012
+    return registry.with_resource(uri, Resource.from_contents(doc, default_specification=DRAFT202012))
 
 
 def validator_for_ref(uri, registry=None):
     """Draft 2020-12 validator of {"$ref": uri}, e.g. sinsid/openapi.json#/components/schemas/Job."""
     from jsonschema import Draft202012Validator
-    return Draft202012Validator({"$ref": uri}, registry=registry or schema_registry())
+    registry = registry or schema_registry()
+    if isinstance(registry, _Store):
+        return _FreshValidator(uri, dict(registry))
+    return Draft202012Validator({"$ref": uri}, registry=registry)
+
+
+class _FreshValidator:
+    """RefResolver keeps a scope pushed when a lazy error iteration stops
+    early (is_valid), so a reused validator later joins "sinsid/x.json" onto
+    "sinsid/x.json": a new resolver per call."""
+
+    def __init__(self, uri, store):
+        self.uri, self.store = uri, store
+
+    def _v(self):
+        from jsonschema import Draft202012Validator, RefResolver
+        return Draft202012Validator({"$ref": _abs(self.uri)},
+                                    resolver=RefResolver(base_uri="", referrer={}, store=self.store))
+
+    def validate(self, instance):
+        return self._v().validate(instance)
+
+    def is_valid(self, instance):
+        return self._v().is_valid(instance)
+
+    def iter_errors(self, instance):
+        return list(self._v().iter_errors(instance))
 
 
 class RawResponse:

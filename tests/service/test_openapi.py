@@ -22,8 +22,6 @@ import sys
 import unittest
 
 from jsonschema import Draft202012Validator
-from referencing import Resource
-from referencing.jsonschema import DRAFT202012
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import service_harness as H  # noqa: E402
@@ -39,7 +37,7 @@ def load_doc():
 
 
 def registry(doc):
-    return H.schema_registry().with_resource(BASE, Resource.from_contents(doc, default_specification=DRAFT202012))
+    return H.registry_with(H.schema_registry(), BASE, doc)
 
 
 class Document(unittest.TestCase):
@@ -102,10 +100,9 @@ class Document(unittest.TestCase):
                     walk(v, "%s/%d" % (where, i))
         walk(self.doc, "")
         self.assertTrue(refs)
-        resolver = self.reg.resolver(base_uri=BASE)
         for ref, where in refs:
             with self.subTest(ref=ref, at=where):
-                resolver.lookup(ref)
+                H.resolve_ref(self.reg, BASE, ref)
         # and the refs inside the sibling files they reach
         for fn in ("qa-export.schema.json", "replay-config.schema.json"):
             v = H.validator_for_ref("sinsid/" + fn, self.reg)
