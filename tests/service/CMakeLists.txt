@@ -15,7 +15,7 @@ if(NOT sinsid_service_py_rc EQUAL 0)
   message(STATUS "tests/service: python3 lacks requests/jsonschema; service tests not registered")
   return()
 endif()
-foreach(t postflight auth_matrix bad_input durability concurrency openapi report_pdf)
+foreach(t postflight auth_matrix bad_input durability concurrency openapi report_pdf tls)
   add_test(NAME service_${t}
            COMMAND ${SINSID_PYTHON3_SERVICE} ${CMAKE_CURRENT_SOURCE_DIR}/test_${t}.py
                    $<TARGET_FILE:sinsid> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_scratch/service_${t})
