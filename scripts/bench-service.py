@@ -156,6 +156,8 @@ def main():
         print("%-28s %8d %10s %10s" % ("GET /v1/jobs/{id}", res["get_job"]["n"], res["get_job"]["p50_ms"], res["get_job"]["p99_ms"]))
         print("%-28s %8d %10s %10s" % ("queue wait (under load)", len(overhead), res["queue_under_load"]["p50_ms"], res["queue_under_load"]["p99_ms"]))
         print("%-28s %8d %10s %10s" % ("queue overhead (idle)", len(idle), res["queue_idle"]["p50_ms"], res["queue_idle"]["max_ms"]))
+        for e in conn_errors[:3]:
+            print("  connection error:", e)
         print("requests/s: %.1f, errors: %d, connection resets: %d, 5xx: %d"
               % (res["requests_per_s"], len(errors), len(conn_errors), res["server_errors"]))
         if errors:

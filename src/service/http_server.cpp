@@ -3,7 +3,10 @@
 // queued jobs in worker processes (docs/service.md).
 #include "sinsid/service/server.hpp"
 
+#include <arpa/inet.h>
 #include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -503,6 +506,25 @@ void Install(httplib::Server& svr, Service* svc, std::vector<Route>* routes) {
   });
 }
 
+/// cpp-httplib 0.11 (Debian 12) listens with a backlog of 5, so a burst of
+/// new connections (32 clients starting at once) overflows the accept queue.
+/// Linux lets listen() be called again on a listening socket to change the
+/// backlog: find ours (bound to `port`, accepting) among this process's fds.
+void RaiseListenBacklog(int port) {
+  for (int fd = 3; fd < 4096; ++fd) {
+    int accepting = 0;
+    socklen_t len = sizeof accepting;
+    if (::getsockopt(fd, SOL_SOCKET, SO_ACCEPTCONN, &accepting, &len) != 0 || !accepting) continue;
+    sockaddr_storage addr{};
+    socklen_t alen = sizeof addr;
+    if (::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &alen) != 0) continue;
+    int p = -1;
+    if (addr.ss_family == AF_INET) p = ntohs(reinterpret_cast<sockaddr_in*>(&addr)->sin_port);
+    if (addr.ss_family == AF_INET6) p = ntohs(reinterpret_cast<sockaddr_in6*>(&addr)->sin6_port);
+    if (p == port) ::listen(fd, 1024);
+  }
+}
+
 }  // namespace
 
 std::vector<RouteInfo> Routes() {
@@ -585,6 +607,7 @@ int RunServer(const ServerOptions& o) {
     std::fprintf(stderr, "sinsid serve: cannot listen on %s\n", o.listen.c_str());
     return 1;
   }
+  RaiseListenBacklog(port);
   sched.Start();
   std::thread http([&] { svr->listen_after_bind(); });
   const std::string url = std::string(tls ? "https" : "http") + "://" + host + ":" + std::to_string(port);

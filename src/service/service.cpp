@@ -427,7 +427,7 @@ Reply Service::CreateUnit(const Caller& c, const json& body) {
     }
   }
   auto db = store_->Connect();
-  WriteTransaction tx(*db);
+  WriteTransaction tx(db);
   if (UnitExists(*db, serial)) return ErrorReply(409, "duplicate", "a unit with this serial exists", "serial");
   const std::string now = NowUtc();
   {
@@ -525,7 +525,7 @@ Reply Service::DecideCalibration(const Caller& c, const std::string& serial, con
   auto db = store_->Connect();
   if (!UnitExists(*db, serial)) return ErrorReply(404, "not_found", "no unit with this serial", "serial");
   if (!v) return ErrorReply(404, "not_found", "no such calibration version", "version");
-  WriteTransaction tx(*db);
+  WriteTransaction tx(db);
   SQLite::Statement q(*db, "SELECT state, qa_json FROM calibrations WHERE unit = ? AND version = ?");
   q.bind(1, serial);
   q.bind(2, *v);
@@ -620,7 +620,7 @@ Reply Service::AddDriveFile(const Caller& c, const std::string& tmp_path, const 
   if (sha.empty()) return ErrorReply(500, "storage", err);
   cleanup.p.clear();
   auto db = store_->Connect();
-  WriteTransaction tx(*db);
+  WriteTransaction tx(db);
   {
     SQLite::Statement q(*db, std::string("SELECT ") + kDriveColumns + " FROM drives WHERE id = ?");
     q.bind(1, sha);
@@ -974,7 +974,7 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
   json canonical = body;
   canonical.erase("idempotency_key");
   const std::string request_sha = Sha256Hex(canonical.dump());
-  WriteTransaction tx(*db);
+  WriteTransaction tx(db);
   if (!key.empty()) {
     SQLite::Statement q(*db, "SELECT id, request_sha256 FROM jobs WHERE idempotency_key = ?");
     q.bind(1, key);
@@ -1093,7 +1093,7 @@ Reply Service::CancelJob(const Caller& c, const std::string& id) {
   int pid = 0;
   {
     auto db = store_->Connect();
-    WriteTransaction tx(*db);
+    WriteTransaction tx(db);
     SQLite::Statement q(*db, "SELECT state, worker_pid FROM jobs WHERE id = ?");
     q.bind(1, *n);
     if (!q.executeStep()) return ErrorReply(404, "not_found", "no job with this id", "id");
@@ -1150,7 +1150,7 @@ void Service::SetWorkerPid(int64_t job, int pid) {
 
 void Service::WorkerLost(int64_t job, const std::string& why) {
   auto db = store_->Connect();
-  WriteTransaction tx(*db);
+  WriteTransaction tx(db);
   SQLite::Statement q(*db, "SELECT state, attempts, max_attempts, cancel_requested FROM jobs WHERE id = ?");
   q.bind(1, job);
   if (!q.executeStep() || Str(q, 0) != "running") return;  // the worker finished it itself

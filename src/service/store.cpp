@@ -107,8 +107,8 @@ std::unique_ptr<Store> Store::Open(const std::string& path, std::string* error) 
   auto s = std::unique_ptr<Store>(new Store());
   s->path_ = path;
   try {
-    auto db = s->NewConnection();
-    WriteTransaction tx(*db);
+    Lease db(s.get(), s->NewConnection());
+    WriteTransaction tx(db);
     const int have = db->execAndGet("PRAGMA user_version").getInt();
     if (have > kSchemaVersion) {
       *error = path + ": database schema version " + std::to_string(have) + " is newer than this sinsid (" +
@@ -120,7 +120,6 @@ std::unique_ptr<Store> Store::Open(const std::string& path, std::string* error) 
       db->exec("PRAGMA user_version=" + std::to_string(v + 1));
     }
     tx.Commit();
-    s->idle_.push_back(std::move(db));
   } catch (const std::exception& e) {
     *error = path + ": " + e.what();
     return nullptr;

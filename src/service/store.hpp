@@ -25,6 +25,7 @@ class Store {
     ~Lease();
     SQLite::Database& operator*() { return *db_; }
     SQLite::Database* operator->() { return db_.get(); }
+    Store* store() const { return store_; }
 
    private:
     Store* store_;
@@ -32,20 +33,24 @@ class Store {
   };
   Lease Connect();
   const std::string& path() const { return path_; }
+  std::mutex& write_mutex() { return write_mutex_; }
 
  private:
   std::unique_ptr<SQLite::Database> NewConnection();
   std::string path_;
-  std::mutex mutex_;
+  std::mutex mutex_;        // the pool
+  std::mutex write_mutex_;  // this process's writers, in turn
   std::vector<std::unique_ptr<SQLite::Database>> idle_;
 };
 
 /// BEGIN IMMEDIATE ... COMMIT (rollback on destruction unless committed):
 /// the write lock is taken at the start, so two writers never deadlock on
-/// a lock upgrade.
+/// a lock upgrade. Writers of one process also queue on the store's mutex
+/// first: SQLite's busy handler sleeps in growing steps (up to 100 ms), a
+/// mutex hands the lock over at once (p99 of a submission under 32 clients).
 class WriteTransaction {
  public:
-  explicit WriteTransaction(SQLite::Database& db) : db_(db) { db_.exec("BEGIN IMMEDIATE"); }
+  explicit WriteTransaction(Store::Lease& db) : lock_(db.store()->write_mutex()), db_(*db) { db_.exec("BEGIN IMMEDIATE"); }
   ~WriteTransaction() {
     if (!done_) {
       try {
@@ -60,6 +65,7 @@ class WriteTransaction {
   }
 
  private:
+  std::lock_guard<std::mutex> lock_;
   SQLite::Database& db_;
   bool done_ = false;
 };

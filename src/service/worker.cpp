@@ -370,7 +370,7 @@ int RunWorker(const ServiceOptions& options, int64_t id) {
   }
   const bool cancelled = g_stop.load() || svc->CancelRequested(id);
   auto db = svc->store().Connect();
-  WriteTransaction tx(*db);
+  WriteTransaction tx(db);
   json calibration_version = nullptr;
   if (job.kind == "identify" && !cancelled && !interrupted && qa.is_object()) {
     int64_t version = 1;
