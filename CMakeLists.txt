@@ -141,12 +141,27 @@ endif()
 # Solver adapters (solvers/<library>/*.cpp): the identification problem of
 # src/ident minimized by Ceres and NLopt.
 file(GLOB_RECURSE sinsid_solver_srcs CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/solvers/*.cpp)
+list(FILTER sinsid_solver_srcs EXCLUDE REGEX "/solvers/mpi/")  # sinsid_mpi below: the solvers stay MPI-free
 if(sinsid_solver_srcs)
   add_library(sinsid_solvers STATIC ${sinsid_solver_srcs})
   target_include_directories(sinsid_solvers PUBLIC ${PROJECT_SOURCE_DIR}/include PRIVATE ${PROJECT_SOURCE_DIR}/src)
   target_link_libraries(sinsid_solvers PUBLIC sinsid_ident sinsid_sim Ceres::ceres NLopt::nlopt_cxx PRIVATE sinsid_flags)
   sinsid_use_pch(sinsid_solvers lib)
   list(APPEND SINSID_COMPONENTS sinsid_solvers)
+endif()
+
+# Distribution over MPI ranks (solvers/mpi, docs/fleet.md): optional; the
+# CLI calls MPI only when mpirun/srun started it.
+find_package(MPI COMPONENTS CXX QUIET)
+option(SINSID_MPI "Build the MPI distribution layer (mpirun ... sinsid identify)" ${MPI_CXX_FOUND})
+if(SINSID_MPI)
+  if(NOT MPI_CXX_FOUND)
+    message(FATAL_ERROR "SINSID_MPI=ON but no MPI found (Debian: libopenmpi-dev openmpi-bin)")
+  endif()
+  add_library(sinsid_mpi STATIC ${PROJECT_SOURCE_DIR}/solvers/mpi/mpi.cpp)
+  target_include_directories(sinsid_mpi PUBLIC ${PROJECT_SOURCE_DIR}/include)
+  target_link_libraries(sinsid_mpi PUBLIC sinsid_solvers PRIVATE MPI::MPI_CXX sinsid_flags)
+  target_compile_definitions(sinsid_mpi PUBLIC SINSID_HAVE_MPI=1)
 endif()
 
 add_library(sinsid_core_all INTERFACE)

@@ -182,6 +182,15 @@ Expected<IdentifyJob> RunIdentifyJob(const IdentifyRequest& a, const IdentifyJob
     c.reference = (!held && i < refs.size()) ? &refs[i] : nullptr;
     (held ? holdout : cases).push_back(std::move(c));
   }
+  JobInputs inputs;
+  for (size_t i = 0; i < loaded.size(); ++i) {
+    inputs.drives.push_back(&loaded[i]);
+    inputs.references.push_back(i < refs.size() ? &refs[i] : nullptr);
+  }
+  if (hooks.serve) {
+    if (Status s = hooks.serve(inputs); !s) return s.error();
+    return job;
+  }
   IdentifyOptions& o = job.options;
   o.solver = a.solver;
   auto kind = ident::ObjectiveKindFromString(a.objective);
@@ -199,6 +208,7 @@ Expected<IdentifyJob> RunIdentifyJob(const IdentifyRequest& a, const IdentifyJob
   o.nlopt.max_restarts = a.restarts;
   o.stop = hooks.stop;
   o.progress = hooks.progress;
+  if (hooks.make_evaluator) o.objective_options.evaluator = hooks.make_evaluator(inputs);
   auto r = Identify(cases, holdout, *params, o);
   if (!r) return r.error();
   job.result = std::move(*r);
@@ -206,6 +216,7 @@ Expected<IdentifyJob> RunIdentifyJob(const IdentifyRequest& a, const IdentifyJob
   // The result must not point into this function's drives.
   o.stop = nullptr;
   o.progress = nullptr;
+  o.objective_options.evaluator = nullptr;
   return job;
 }
 

@@ -16,6 +16,9 @@ file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/register.cpp CONTENT
 add_executable(sinsid ${CMAKE_CURRENT_SOURCE_DIR}/sinsid/main.cpp ${sinsid_cmd_srcs} ${CMAKE_CURRENT_BINARY_DIR}/register.cpp)
 target_include_directories(sinsid PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/sinsid)
 target_link_libraries(sinsid PRIVATE sinsid::core CLI11::CLI11 sinsid_flags)
+if(SINSID_MPI)
+  target_link_libraries(sinsid PRIVATE sinsid_mpi)
+endif()
 sinsid_use_pch(sinsid exe)
 # Every cmd_*.cpp includes CLI11 (header-only in Debian's 2.1, with
 # namespace-scope validator objects compiled in each translation unit):

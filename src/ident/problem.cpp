@@ -150,104 +150,172 @@ void Problem::Rebase(const Eigen::VectorXd& u) {
   for (size_t d = 0; d < drives_.size(); ++d) drives_[d].config = ConfigAt(u, static_cast<int>(d));
 }
 
-Evaluation Problem::Evaluate(const Eigen::VectorXd& u, bool with_slots, int only_drive) const {
+DrivePart EvaluateDrive(const DriveTask& task, const ObjectiveOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
-  Evaluation e;
-  e.ok = true;
-  e.residuals = Eigen::VectorXd::Zero(num_residuals_);
-  if (with_slots) e.slots.assign(2 * static_cast<size_t>(num_innov_groups_), SlotObservation{});
-  const bool innov = options_.kind != ObjectiveKind::kOutagePrediction;
-  const bool logdet = options_.kind == ObjectiveKind::kInnovationLikelihood;
-  const bool outage = options_.kind != ObjectiveKind::kInnovationLikelihood;
-  for (size_t d = 0; d < drives_.size(); ++d) {
-    // A partial evaluation (only_drive >= 0) leaves the other drives' slots at
-    // 0: used by Jacobian() for per-drive coordinates, which cannot change
-    // them (their difference quotient is exactly 0 either way).
-    if (only_drive >= 0 && static_cast<int>(d) != only_drive) continue;
-    replay::ReplayConfig cfg = ConfigAt(u, static_cast<int>(d));
-    cfg.record_series = false;
-    auto r = replay::Replay(*drives_[d].drive, cfg, drives_[d].reference);
-    if (!r) {
-      e.ok = false;
-      e.error = drives_[d].name + ": " + r.error().ToString();
-      break;
+  DrivePart part;
+  const int G = static_cast<int>(task.data->gnss.size());
+  part.rows = Eigen::VectorXd::Zero(kRowsPerEpoch * static_cast<Eigen::Index>(G));
+  if (task.with_slots) part.slots.assign(2 * static_cast<size_t>(G), SlotObservation{});
+  const bool innov = options.kind != ObjectiveKind::kOutagePrediction;
+  const bool logdet = options.kind == ObjectiveKind::kInnovationLikelihood;
+  const bool outage = options.kind != ObjectiveKind::kInnovationLikelihood;
+  replay::ReplayConfig cfg = task.config;
+  cfg.record_series = false;
+  auto r = replay::Replay(*task.data, cfg, task.reference);
+  if (!r) {
+    part.error = r.error().ToString();
+    part.replay_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return part;
+  }
+  part.ok = true;
+  for (const replay::InnovationRow& row : r->innovations) {
+    const auto oc = static_cast<filter::UpdateOutcome>(row.outcome);
+    if (oc == filter::UpdateOutcome::kSkipped) continue;
+    // Every observation enters the objective, also those the filter's gate
+    // rejected: otherwise a model that rejects more observations would
+    // score better. Outliers are bounded instead: |L^-1 nu|^2 is capped at
+    // outlier_d2_cap (a truncated Gaussian likelihood).
+    const bool rejected = oc == filter::UpdateOutcome::kRejected;
+    ++(rejected ? part.updates_rejected : part.updates_applied);
+    if (row.epoch < 0 || row.epoch >= G) continue;
+    if (row.kind == 1 && !options.use_velocity) continue;
+    const double d2 = row.whitened.squaredNorm();
+    const double cap = options.outlier_d2_cap;
+    const Vec3 w = (cap > 0 && d2 > cap) ? Vec3(row.whitened * std::sqrt(cap / d2)) : row.whitened;
+    if (innov) part.rows.segment<3>(6 * row.epoch + 3 * row.kind) = w;
+    if (logdet) part.rows[6 * G + 2 * row.epoch + row.kind] = std::sqrt(std::max(0.0, row.log_det_S + kLogDetOffset));
+    if (task.with_slots) {
+      SlotObservation& s = part.slots[2 * static_cast<size_t>(row.epoch) + row.kind];
+      s.present = true;
+      s.outcome = static_cast<int8_t>(row.outcome);
+      s.nu = row.nu;
+      s.S = row.S;
     }
-    const int G = static_cast<int>(drives_[d].drive->gnss.size());
-    const int base = kRowsPerEpoch * gnss_offset_[d];
-    for (const replay::InnovationRow& row : r->innovations) {
-      const auto oc = static_cast<filter::UpdateOutcome>(row.outcome);
-      if (oc == filter::UpdateOutcome::kSkipped) continue;
-      // Every observation enters the objective, also those the filter's gate
-      // rejected: otherwise a model that rejects more observations would
-      // score better. Outliers are bounded instead: |L^-1 nu|^2 is capped at
-      // outlier_d2_cap (a truncated Gaussian likelihood).
-      const bool rejected = oc == filter::UpdateOutcome::kRejected;
-      ++(rejected ? e.updates_rejected : e.updates_applied);
-      if (row.epoch < 0 || row.epoch >= G) continue;
-      if (row.kind == 1 && !options_.use_velocity) continue;
-      const double d2 = row.whitened.squaredNorm();
-      const double cap = options_.outlier_d2_cap;
-      const Vec3 w = (cap > 0 && d2 > cap) ? Vec3(row.whitened * std::sqrt(cap / d2)) : row.whitened;
-      if (innov) e.residuals.segment<3>(base + 6 * row.epoch + 3 * row.kind) = w;
-      if (logdet) e.residuals[base + 6 * G + 2 * row.epoch + row.kind] = std::sqrt(std::max(0.0, row.log_det_S + kLogDetOffset));
-      if (with_slots) {
-        SlotObservation& s = e.slots[2 * static_cast<size_t>(gnss_offset_[d] + row.epoch) + row.kind];
-        s.present = true;
-        s.outcome = static_cast<int8_t>(row.outcome);
-        s.nu = row.nu;
-        s.S = row.S;
+  }
+  if (outage) {
+    for (const replay::OutageSample& s : r->outage_samples) {
+      if (s.epoch < 0 || s.epoch >= G) continue;
+      part.rows.segment<3>(8 * G + 6 * s.epoch) = s.position_error_enu_m / options.outage_position_sigma_m;
+      if (s.has_velocity && options.use_velocity) {
+        part.rows.segment<3>(8 * G + 6 * s.epoch + 3) = s.velocity_error_enu_mps / options.outage_velocity_sigma_mps;
       }
     }
-    if (outage) {
-      for (const replay::OutageSample& s : r->outage_samples) {
-        if (s.epoch < 0 || s.epoch >= G) continue;
-        e.residuals.segment<3>(base + 8 * G + 6 * s.epoch) = s.position_error_enu_m / options_.outage_position_sigma_m;
-        if (s.has_velocity && options_.use_velocity) {
-          e.residuals.segment<3>(base + 8 * G + 6 * s.epoch + 3) = s.velocity_error_enu_mps / options_.outage_velocity_sigma_mps;
-        }
-      }
-    }
-    e.innovation_objective.push_back(r->innovation_objective);
-    e.outage_ds_rms_m.push_back(r->outage_ds_rms_m);
-    e.outage_ds_max_m.push_back(r->outage_ds_max_m);
-    e.rms_position_innovation_m.push_back(r->rms_position_innovation_m);
-    e.rms_velocity_innovation_mps.push_back(r->rms_velocity_innovation_mps);
-    e.truth_outage_ds_rms_m.push_back(r->truth_outage_ds_rms_m);
   }
-  int row = kRowsPerEpoch * num_innov_groups_;
-  for (int i = 0; i < num_parameters(); ++i) {
-    const Parameter& q = params_[coords_[i].parameter];
-    if (!q.prior) continue;
-    e.residuals[row++] = (u[i] - ToSolver(q, q.prior->value)) / SolverSigmaOfPrior(q);
-  }
-  e.objective = e.ok ? e.residuals.squaredNorm() : std::numeric_limits<double>::infinity();
-  evaluations_->fetch_add(1);
-  replay_ns_->fetch_add(std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count());
-  return e;
+  part.innovation_objective = r->innovation_objective;
+  part.outage_ds_rms_m = r->outage_ds_rms_m;
+  part.outage_ds_max_m = r->outage_ds_max_m;
+  part.rms_position_innovation_m = r->rms_position_innovation_m;
+  part.rms_velocity_innovation_mps = r->rms_velocity_innovation_mps;
+  part.truth_outage_ds_rms_m = r->truth_outage_ds_rms_m;
+  part.replay_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return part;
 }
 
-std::vector<Evaluation> Problem::EvaluateMany(const std::vector<Eigen::VectorXd>& points, bool with_slots,
-                                              const std::vector<int>& only_drive) const {
-  std::vector<Evaluation> out(points.size());
-  auto one = [&](size_t i) {
-    return Evaluate(points[i], with_slots, i < only_drive.size() ? only_drive[i] : -1);
-  };
-  const int T = std::max(1, std::min<int>(options_.threads, static_cast<int>(points.size())));
+std::vector<DrivePart> EvaluateDrives(const std::vector<DriveTask>& tasks, const ObjectiveOptions& options) {
+  std::vector<DrivePart> parts(tasks.size());
+  const int T = std::max(1, std::min<int>(options.threads, static_cast<int>(tasks.size())));
   if (T == 1) {
-    for (size_t i = 0; i < points.size(); ++i) out[i] = one(i);
-    return out;
+    for (size_t k = 0; k < tasks.size(); ++k) parts[k] = EvaluateDrive(tasks[k], options);
+    return parts;
   }
-  // Static partition; each result depends only on its own point.
+  // Static partition; each part depends only on its own task.
   std::vector<std::thread> workers;
   workers.reserve(T);
   for (int w = 0; w < T; ++w) {
     workers.emplace_back([&, w] {
-      for (size_t i = static_cast<size_t>(w); i < points.size(); i += static_cast<size_t>(T)) {
-        out[i] = one(i);
+      for (size_t k = static_cast<size_t>(w); k < tasks.size(); k += static_cast<size_t>(T)) {
+        parts[k] = EvaluateDrive(tasks[k], options);
       }
     });
   }
   for (auto& t : workers) t.join();
+  return parts;
+}
+
+Evaluation Problem::Evaluate(const Eigen::VectorXd& u, bool with_slots, int only_drive) const {
+  return std::move(EvaluateMany({u}, with_slots, {only_drive}).front());
+}
+
+std::vector<Evaluation> Problem::EvaluateMany(const std::vector<Eigen::VectorXd>& points, bool with_slots,
+                                              const std::vector<int>& only_drive) const {
+  // Tasks: point i x drive d, in that order. Every process computes a task
+  // with EvaluateDrive and the parts are merged below in drive order, so the
+  // result does not depend on where (thread, rank) a task ran.
+  std::vector<DriveTask> tasks;
+  std::vector<size_t> first(points.size() + 1, 0);
+  for (size_t i = 0; i < points.size(); ++i) {
+    first[i] = tasks.size();
+    const int only = i < only_drive.size() ? only_drive[i] : -1;
+    for (size_t d = 0; d < drives_.size(); ++d) {
+      // A partial evaluation (only_drive >= 0) leaves the other drives' slots at
+      // 0: used by Jacobian() for per-drive coordinates, which cannot change
+      // them (their difference quotient is exactly 0 either way).
+      if (only >= 0 && static_cast<int>(d) != only) continue;
+      DriveTask t;
+      t.drive = static_cast<int>(d);
+      t.data = drives_[d].drive;
+      t.reference = drives_[d].reference;
+      t.config = ConfigAt(points[i], static_cast<int>(d));
+      t.with_slots = with_slots;
+      tasks.push_back(std::move(t));
+    }
+  }
+  first[points.size()] = tasks.size();
+  std::vector<DrivePart> parts;
+  if (options_.evaluator && *options_.evaluator) {
+    parts = (*options_.evaluator)(tasks, options_);
+    if (parts.size() != tasks.size()) {
+      parts.assign(tasks.size(), DrivePart{});
+      for (auto& p : parts) p.error = "evaluator returned a wrong number of results";
+    }
+  } else {
+    parts = EvaluateDrives(tasks, options_);
+  }
+  std::vector<Evaluation> out(points.size());
+  double seconds = 0;
+  for (size_t i = 0; i < points.size(); ++i) {
+    const Eigen::VectorXd& u = points[i];
+    Evaluation& e = out[i];
+    e.ok = true;
+    e.residuals = Eigen::VectorXd::Zero(num_residuals_);
+    if (with_slots) e.slots.assign(2 * static_cast<size_t>(num_innov_groups_), SlotObservation{});
+    for (size_t k = first[i]; k < first[i + 1]; ++k) {
+      DrivePart& p = parts[k];
+      seconds += p.replay_seconds;
+      if (!e.ok) continue;
+      const int d = tasks[k].drive;
+      if (!p.ok) {
+        e.ok = false;
+        e.error = drives_[d].name + ": " + p.error;
+        continue;
+      }
+      const Eigen::Index G = static_cast<Eigen::Index>(drives_[d].drive->gnss.size());
+      if (p.rows.size() != kRowsPerEpoch * G || (with_slots && p.slots.size() != 2 * static_cast<size_t>(G))) {
+        e.ok = false;
+        e.error = drives_[d].name + ": evaluation result of the wrong size";
+        continue;
+      }
+      e.residuals.segment(kRowsPerEpoch * static_cast<Eigen::Index>(gnss_offset_[d]), kRowsPerEpoch * G) = p.rows;
+      if (with_slots) std::copy(p.slots.begin(), p.slots.end(), e.slots.begin() + 2 * static_cast<std::ptrdiff_t>(gnss_offset_[d]));
+      e.updates_rejected += p.updates_rejected;
+      e.updates_applied += p.updates_applied;
+      e.innovation_objective.push_back(p.innovation_objective);
+      e.outage_ds_rms_m.push_back(p.outage_ds_rms_m);
+      e.outage_ds_max_m.push_back(p.outage_ds_max_m);
+      e.rms_position_innovation_m.push_back(p.rms_position_innovation_m);
+      e.rms_velocity_innovation_mps.push_back(p.rms_velocity_innovation_mps);
+      e.truth_outage_ds_rms_m.push_back(p.truth_outage_ds_rms_m);
+    }
+    int row = kRowsPerEpoch * num_innov_groups_;
+    for (int c = 0; c < num_parameters(); ++c) {
+      const Parameter& q = params_[coords_[c].parameter];
+      if (!q.prior) continue;
+      e.residuals[row++] = (u[c] - ToSolver(q, q.prior->value)) / SolverSigmaOfPrior(q);
+    }
+    e.objective = e.ok ? e.residuals.squaredNorm() : std::numeric_limits<double>::infinity();
+  }
+  evaluations_->fetch_add(static_cast<int64_t>(points.size()));
+  replay_ns_->fetch_add(static_cast<int64_t>(seconds * 1e9));
   return out;
 }
 

@@ -14,6 +14,7 @@
 #include "sinsid/ident/parameters.hpp"
 #include "sinsid/io/drive_file.hpp"
 #include "sinsid/solvers/identify_job.hpp"
+#include "mpi_cli.hpp"
 
 #ifndef SINSID_GIT_HASH
 #define SINSID_GIT_HASH "unknown"
@@ -48,7 +49,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
     std::string config, params = "gm,biases,scale_factors,misalignments", solver = "auto", objective = "likelihood", priors,
                 param_config, out, loss = "none", preset;
     int max_rounds = 1, max_iterations = 10, max_evals = 120, threads = 2, starts = 1, restarts = 10;
-    double max_time_s = 1e9, min_gain = 2.0;
+    double max_time_s = 1e9, min_gain = 2.0, mpi_timeout_s = 600.0;
     bool force = false, list = false, quiet = false, report = false;
   };
   auto a = std::make_shared<Args>();
@@ -83,6 +84,10 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
   sub->add_option("--max-time", a->max_time_s, "time budget per solver stage (s)");
   sub->add_option("--loss", a->loss, "Ceres robust loss: none, huber, cauchy")->capture_default_str();
   sub->add_option("--threads", a->threads, "parallel replays (results do not depend on it)")->capture_default_str();
+  sub->add_option("--mpi-timeout", a->mpi_timeout_s,
+                  "under mpirun: seconds rank 0 waits for a rank's answer; then the run stops, writes the best "
+                  "point so far and fails naming the rank")
+      ->capture_default_str();
   sub->add_option("-o,--output", a->out, "output folder (calibration.json, qa.json, trace.csv)");
   sub->add_flag("--force", a->force, "replace existing output files");
   sub->add_flag("--list-params", a->list, "list every parameter name with its unit and exit");
@@ -90,13 +95,18 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
   sub->add_flag("--report", a->report, "also write DIR/report.html (as `sinsid report DIR`)");
   sub->callback([&reg, a] {
     reg.action = [a]() -> int {
+      // Under mpirun every rank parses the same command line; rank 0 runs
+      // the solver and writes, the others answer its replay batches.
+      MpiCli mpi;
+      if (Status s = mpi.Start(a->mpi_timeout_s, &g_stop); !s) return Fail(s.error());
+      if (a->list && mpi.worker()) return 0;
       if (a->list) {
         for (const auto& d : ident::AllParameterDefs()) {
           std::printf("%-44s %-12s %s\n", d.name.c_str(), d.unit.c_str(), d.description.c_str());
         }
         return 0;
       }
-      if (a->report) {
+      if (a->report && !mpi.worker()) {
         if (Status s = CheckRunReportWritable(a->out, a->force); !s) return Fail(s.error());
       }
       solvers::IdentifyRequest q;
@@ -108,7 +118,9 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
       q.threads = a->threads, q.starts = a->starts, q.restarts = a->restarts;
       q.max_time_s = a->max_time_s, q.min_gain = a->min_gain;
       q.output = a->out, q.force = a->force;
+      if (mpi.worker()) return mpi.RunWorker(q);
       solvers::IdentifyJobHooks h;
+      mpi.SetHooks(&h, q.threads);
       h.tool_version = SINSID_VERSION;
       h.git_hash = SINSID_GIT_HASH;
       h.started_utc = UtcNow();
@@ -125,7 +137,8 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
       std::signal(SIGINT, OnSigint);
       auto job = solvers::RunIdentifyJob(q, h);
       std::signal(SIGINT, SIG_DFL);
-      if (!job) return Fail(job.error());
+      mpi.EndJob(a->quiet);
+      if (!job) return mpi.Finish(Fail(job.error()));
       const solvers::IdentifyResult* r = &job->result;
       int updated = 0;
       for (const auto& p : r->parameters) updated += p.updated ? 1 : 0;
@@ -142,7 +155,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
         ropt.overwrite = true;  // checked above: absent, or --force
         if (Status s = WriteRunReport(a->out, RunReportPath(a->out), ropt); !s) return Fail(s.error());
       }
-      return r->interrupted ? 130 : 0;
+      return mpi.Finish(r->interrupted ? 130 : 0);
     };
   });
 }

@@ -56,6 +56,13 @@ struct DriveCase {
   const replay::ReferenceTrajectory* reference = nullptr;  ///< optional truth
 };
 
+struct DrivePart;
+struct DriveTask;
+struct ObjectiveOptions;
+/// Runs per-drive evaluation tasks and returns their parts in input order
+/// (e.g. over MPI ranks, solvers/mpi/). Results must equal EvaluateDrive's.
+using DriveEvaluator = std::function<std::vector<DrivePart>(const std::vector<DriveTask>&, const ObjectiveOptions&)>;
+
 struct ObjectiveOptions {
   ObjectiveKind kind = ObjectiveKind::kInnovationLikelihood;
   double outage_position_sigma_m = 10.0;   ///< outage slot scale (position)
@@ -65,6 +72,9 @@ struct ObjectiveOptions {
   /// rejected and applied updates alike, so the observation set is fixed.
   double outlier_d2_cap = 100.0;
   int threads = 2;                         ///< EvaluateMany workers (results do not depend on it)
+  /// Set once (not per sample): where the per-drive tasks of an evaluation
+  /// run; null = threads of this process. Results do not depend on it.
+  std::shared_ptr<const DriveEvaluator> evaluator;
 };
 
 /// Per-slot observation data of one evaluation (for the Fisher information).
@@ -86,6 +96,34 @@ struct Evaluation {
   std::vector<SlotObservation> slots;  ///< innovation slots (2 per GNSS epoch per drive), when requested
   int64_t updates_rejected = 0, updates_applied = 0;
 };
+
+/// One drive's share of an evaluation: a pure function of (drive, config,
+/// reference, objective options), so it can run in any process.
+struct DriveTask {
+  int drive = 0;                                        ///< index in Problem::drives()
+  const io::Drive* data = nullptr;
+  const replay::ReferenceTrajectory* reference = nullptr;
+  replay::ReplayConfig config;                          ///< ConfigAt(u, drive)
+  bool with_slots = false;
+};
+
+/// Result of a DriveTask: the drive's rows (local offsets, 14 per GNSS
+/// epoch), its slots and replay metrics; Problem merges parts in drive order.
+struct DrivePart {
+  bool ok = false;
+  std::string error;
+  Eigen::VectorXd rows;
+  std::vector<SlotObservation> slots;  ///< 2 per GNSS epoch, when with_slots
+  double innovation_objective = 0, outage_ds_rms_m = 0, outage_ds_max_m = 0, rms_position_innovation_m = 0,
+         rms_velocity_innovation_mps = 0, truth_outage_ds_rms_m = 0;
+  int64_t updates_rejected = 0, updates_applied = 0;
+  double replay_seconds = 0;  ///< not part of the result (timing only)
+};
+
+/// The replay of one task and its residual rows (the only place they are made).
+DrivePart EvaluateDrive(const DriveTask& task, const ObjectiveOptions& options);
+/// EvaluateDrive over several tasks on options.threads threads, in input order.
+std::vector<DrivePart> EvaluateDrives(const std::vector<DriveTask>& tasks, const ObjectiveOptions& options);
 
 class Problem {
  public:

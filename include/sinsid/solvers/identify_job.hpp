@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "sinsid/core/status.hpp"
+#include "sinsid/ident/problem.hpp"
 #include "sinsid/solvers/identify_io.hpp"
 
 namespace sinsid::solvers {
@@ -39,11 +40,24 @@ struct IdentifyRequest {
 Expected<IdentifyRequest> IdentifyRequestFromJson(const nlohmann::json& j, const std::string& where);
 nlohmann::json ToJson(const IdentifyRequest& r);
 
+/// The loaded inputs of a job, in the same order on every process that loads
+/// the same request: DRIVEs then holdouts, each with its truth (or null).
+struct JobInputs {
+  std::vector<const io::Drive*> drives;
+  std::vector<const replay::ReferenceTrajectory*> references;
+};
+
 struct IdentifyJobHooks {
   const std::atomic<bool>* stop = nullptr;  ///< set: stop, write the best point so far
   ProgressFn progress;                      ///< per solver iteration
   std::function<void(const std::string&)> note;  ///< informational lines (e.g. the preset taken)
   std::string tool_version = "unknown", git_hash = "unknown", started_utc;
+  /// Distribution (solvers/mpi): called once the inputs are loaded; the
+  /// evaluator it returns runs every Problem's per-drive tasks (null: threads).
+  std::function<std::shared_ptr<const ident::DriveEvaluator>(const JobInputs&)> make_evaluator;
+  /// A worker process: called with the loaded inputs instead of Identify;
+  /// the job then returns its (empty) result without writing anything.
+  std::function<Status(const JobInputs&)> serve;
 };
 
 struct IdentifyJob {
