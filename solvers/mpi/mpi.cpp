@@ -317,13 +317,18 @@ std::shared_ptr<const ident::DriveEvaluator> Session::MakeEvaluator(const JobInp
             progressed = true;
           }
           if (open == 0) break;
-          if (Since(t_wait) > timeout_s) {
+          const bool killed = terminated != nullptr && terminated->load();
+          if (killed || Since(t_wait) > timeout_s) {
             for (Pending& p : pending) {
               if (p.done) continue;
               im.alive[static_cast<size_t>(p.rank)] = false;
               if (failure_.empty()) {
-                char msg[160];
-                std::snprintf(msg, sizeof msg, "MPI rank %d did not answer within %g s", p.rank, timeout_s);
+                char msg[200];
+                if (killed) {
+                  std::snprintf(msg, sizeof msg, "MPI rank %d did not answer: the launcher is ending the job (a rank exited)", p.rank);
+                } else {
+                  std::snprintf(msg, sizeof msg, "MPI rank %d did not answer within %g s", p.rank, timeout_s);
+                }
                 failure_ = msg;
               }
               // The request may never complete: keep its buffer, forget it.

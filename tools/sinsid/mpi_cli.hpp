@@ -3,6 +3,7 @@
 // through the distributed evaluator and the other ranks into the serving
 // loop, report a failed rank and abort so nothing hangs (docs/fleet.md).
 #include <atomic>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -23,6 +24,16 @@ inline int LauncherWorldSize() {
   }
   return 1;
 }
+
+#ifdef SINSID_HAVE_MPI
+/// Set by SIGTERM on rank 0: mpirun terminates the job after a rank exited.
+inline std::atomic<bool> g_mpi_terminated{false};
+inline std::atomic<bool>* g_mpi_stop = nullptr;
+extern "C" inline void OnMpiSigterm(int) {
+  g_mpi_terminated.store(true);
+  if (g_mpi_stop != nullptr) g_mpi_stop->store(true);
+}
+#endif
 
 class MpiCli {
  public:
@@ -47,6 +58,13 @@ class MpiCli {
     s_ = std::move(*s);
     s_->timeout_s = timeout_s;
     s_->stop = stop;
+    if (s_->rank() == 0 && s_->size() > 1) {
+      // mpirun sends SIGTERM (SIGKILL odls_base_sigkill_timeout s later)
+      // when a rank exits: write the best point so far meanwhile.
+      g_mpi_stop = stop;
+      s_->terminated = &g_mpi_terminated;
+      std::signal(SIGTERM, OnMpiSigterm);
+    }
     if (s_->size() == 1) s_.reset();  // one rank: exactly the plain run (MPI finalized)
     ended_ = false;
     return {};

@@ -44,6 +44,9 @@ class Session {
   /// Rank 0: set when a rank failed (the solver then stops and writes the
   /// best point so far, as on Ctrl-C).
   std::atomic<bool>* stop = nullptr;
+  /// Rank 0: set (by the CLI's SIGTERM handler) when the launcher is ending
+  /// the job because a rank died: stop waiting at once.
+  const std::atomic<bool>* terminated = nullptr;
 
   /// Rank 0: the evaluator of one job's inputs (hooks.make_evaluator).
   std::shared_ptr<const ident::DriveEvaluator> MakeEvaluator(const JobInputs& inputs, int threads);
