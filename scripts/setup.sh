@@ -10,7 +10,7 @@ preset="${1:-release}"
 pkgs=(build-essential cmake ninja-build pkg-config git
       libeigen3-dev libceres-dev libnlopt-cxx-dev libcli11-dev nlohmann-json3-dev
       libgtest-dev libgmock-dev libbenchmark-dev
-      libssl-dev libxxhash-dev zlib1g-dev
+      libssl-dev libxxhash-dev zlib1g-dev libopenmpi-dev openmpi-bin
       python3 python3-jsonschema python3-numpy
       chromium)
 SUDO=""

@@ -126,7 +126,7 @@ class MpiCli {
     if (!s_ || ended_) return;
     s_->EndJob();  // also after a failed job: the others may be serving it
     ended_ = true;
-    if (!quiet) {
+    if (!quiet && s_->stats().batches > 0) {
       const auto& st = s_->stats();
       const double per = st.batches > 0 ? static_cast<double>(st.bytes_sent + st.bytes_received) / static_cast<double>(st.batches) : 0.0;
       std::fprintf(stderr,

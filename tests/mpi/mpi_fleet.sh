@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# The fleet batch under mpirun -n 3 gives the units of the plain batch,
+# bit-identically, and the same summary.
+set -euo pipefail
+sinsid=$1 src=$2 work=$3 mpirun=$4
+rm -rf "$work" && mkdir -p "$work"
+source "$(dirname "$0")/common.sh"
+make_drives "$sinsid" "$src" "$work"
+head -c 2000 "$work/d0.sdrv" > "$work/broken.sdrv"
+cat > "$work/fleet.json" <<'JSON'
+{"schema_version": 1,
+ "options": {"params": "gnss.all.sigma_scale,gyro.z.scale_factor_ppm", "max-evals": 12, "max-iterations": 3, "threads": 1},
+ "units": [
+  {"name": "imu-a", "drives": ["d0.sdrv"], "truth": ["d0.truth"]},
+  {"name": "imu-broken", "drives": ["broken.sdrv"]},
+  {"name": "imu-b", "drives": ["d1.sdrv", "d0.sdrv"]}
+ ]}
+JSON
+set +e
+"$sinsid" fleet identify "$work/fleet.json" -o "$work/plain" --no-report -q 2>/dev/null; rc1=$?
+"$mpirun" -n 3 "$sinsid" fleet identify "$work/fleet.json" -o "$work/mpi" --no-report -q 2>"$work/mpi.err"; rc2=$?
+set -e
+[ "$rc1" -eq 1 ] && [ "$rc2" -eq 1 ] || { echo "exit codes $rc1 $rc2"; cat "$work/mpi.err"; exit 1; }
+for u in imu-a imu-b; do same_outputs "$work/plain/units/$u" "$work/mpi/units/$u"; done
+python3 - "$work" <<'PY'
+import json, sys
+w = sys.argv[1]
+a, b = (json.load(open(f"{w}/{d}/fleet-summary.json")) for d in ("plain", "mpi"))
+for s in (a, b):
+    for u in s["units"]: u.pop("wall_s", None)
+assert a == b
+PY
+echo "mpi_fleet: ok"
