@@ -223,6 +223,7 @@ std::shared_ptr<const ident::DriveEvaluator> Session::MakeEvaluator(const JobInp
         auto t_pack = Clock::now();
         ++stats_.batches;
         stats_.tasks += static_cast<int64_t>(tasks.size());
+        stats_.batch_tasks.push_back(static_cast<int>(tasks.size()));
         // Longest drives first onto the least-loaded live rank (rank 0
         // included); which rank computes a task does not change its part.
         std::vector<size_t> order(tasks.size());

@@ -82,6 +82,81 @@ TEST(IdentProblem, EvaluationsAreBitwiseIndependentOfThreads) {
   EXPECT_GT(J1.norm(), 0.0);
 }
 
+// What the MPI layer does with a task: its config as JSON (plus the non-JSON
+// fields), the tasks in another order. The merged evaluations, Jacobian and
+// slots must be bit-identical to the plain threaded path.
+TEST(IdentProblem, EvaluatorHookGivesBitIdenticalEvaluations) {
+  replay::ReplayConfig c = test::ConfigFor();
+  const std::vector<std::string> names = {"gyro.z.scale_factor_ppm", "gnss.all.sigma_scale"};
+  Problem plain = Make(names, ObjectiveKind::kInnovationLikelihood, c, 2);
+  int calls = 0;
+  size_t tasks_seen = 0;
+  ObjectiveOptions hooked_options = plain.options();
+  hooked_options.evaluator = std::make_shared<const DriveEvaluator>(
+      [&](const std::vector<DriveTask>& tasks, const ObjectiveOptions& o) {
+        ++calls;
+        tasks_seen += tasks.size();
+        std::vector<DrivePart> parts(tasks.size());
+        for (size_t k = tasks.size(); k-- > 0;) {
+          DriveTask t = tasks[k];
+          auto back = replay::ReplayConfigFromJson(nlohmann::json::parse(replay::ToJson(t.config).dump()), "test");
+          EXPECT_TRUE(back.ok());
+          back->forced_gate = t.config.forced_gate;
+          back->forced_heading_hypothesis = t.config.forced_heading_hypothesis;
+          t.config = *back;
+          ObjectiveOptions one = o;
+          one.threads = 1;
+          parts[k] = EvaluateDrive(t, one);
+        }
+        return parts;
+      });
+  auto params = BindParameters(names, c);
+  ASSERT_TRUE(params.ok());
+  auto hp = Problem::Create({Case(c), Case(c)}, *params, hooked_options);
+  auto pp = Problem::Create({Case(c), Case(c)}, *params, plain.options());
+  ASSERT_TRUE(hp.ok() && pp.ok());
+  Eigen::VectorXd u = pp->StartPoint();
+  u[0] += 50.0;
+  const Evaluation a = pp->Evaluate(u, true), b = hp->Evaluate(u, true);
+  ASSERT_TRUE(a.ok && b.ok) << a.error << b.error;
+  EXPECT_EQ(calls, 1);
+  EXPECT_EQ(tasks_seen, 2u);  // one task per drive
+  ASSERT_EQ(a.residuals.size(), b.residuals.size());
+  EXPECT_EQ(0, std::memcmp(a.residuals.data(), b.residuals.data(), sizeof(double) * a.residuals.size()));
+  EXPECT_EQ(std::memcmp(&a.objective, &b.objective, sizeof(double)), 0);
+  EXPECT_EQ(a.innovation_objective, b.innovation_objective);
+  EXPECT_EQ(a.updates_applied, b.updates_applied);
+  ASSERT_EQ(a.slots.size(), b.slots.size());
+  for (size_t k = 0; k < a.slots.size(); ++k) {
+    ASSERT_EQ(a.slots[k].present, b.slots[k].present);
+    ASSERT_EQ(a.slots[k].nu, b.slots[k].nu);
+    ASSERT_EQ(a.slots[k].S, b.slots[k].S);
+  }
+  // Frozen gates travel with the config; the Jacobian's 2n points too.
+  pp->FreezeGate(a);
+  hp->FreezeGate(b);
+  Eigen::MatrixXd Ja, Jb;
+  ASSERT_TRUE(pp->Jacobian(u, 1e-3, &Ja).ok());
+  ASSERT_TRUE(hp->Jacobian(u, 1e-3, &Jb).ok());
+  ASSERT_EQ(Ja.size(), Jb.size());
+  EXPECT_EQ(0, std::memcmp(Ja.data(), Jb.data(), sizeof(double) * Ja.size()));
+  EXPECT_EQ(tasks_seen, 2u + 2u * 2u * 2u);  // 2n points x 2 drives
+  // A failing part fails its evaluation with the drive's name, as a failed replay does.
+  ObjectiveOptions broken = plain.options();
+  broken.evaluator = std::make_shared<const DriveEvaluator>(
+      [](const std::vector<DriveTask>& tasks, const ObjectiveOptions&) {
+        std::vector<DrivePart> parts(tasks.size());
+        for (auto& p : parts) p.error = "rank 3 lost";
+        return parts;
+      });
+  auto bp = Problem::Create({Case(c)}, *params, broken);
+  ASSERT_TRUE(bp.ok());
+  const Evaluation e = bp->Evaluate(u);
+  EXPECT_FALSE(e.ok);
+  EXPECT_EQ(e.error, "sim: rank 3 lost");
+  EXPECT_TRUE(std::isinf(e.objective));
+}
+
 TEST(IdentProblem, CentralDifferencesAgreeWithForwardDifferences) {
   const replay::ReplayConfig c = test::ConfigFor();
   Problem p = Make({"gyro.z.scale_factor_ppm"}, ObjectiveKind::kResidualLeastSquares, c);

@@ -6,6 +6,7 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <memory>
 #include <string>
 
@@ -126,6 +127,16 @@ class MpiCli {
     if (!s_ || ended_) return;
     s_->EndJob();  // also after a failed job: the others may be serving it
     ended_ = true;
+    if (const char* f = std::getenv("SINSID_MPI_STATS"); f != nullptr && *f != '\0') {
+      // For scripts/bench-mpi.py (scaling model): rank 0's communication record.
+      const auto& st = s_->stats();
+      nlohmann::json j = {{"ranks", s_->size()},          {"batches", st.batches},
+                          {"tasks", st.tasks},            {"remote_tasks", st.remote_tasks},
+                          {"bytes_sent", st.bytes_sent},  {"bytes_received", st.bytes_received},
+                          {"pack_s", st.pack_s},          {"wait_s", st.wait_s},
+                          {"local_s", st.local_s},        {"batch_tasks", st.batch_tasks}};
+      std::ofstream(f) << j.dump() << "\n";
+    }
     if (!quiet && s_->stats().batches > 0) {
       const auto& st = s_->stats();
       const double per = st.batches > 0 ? static_cast<double>(st.bytes_sent + st.bytes_received) / static_cast<double>(st.batches) : 0.0;

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "sinsid/core/status.hpp"
 #include "sinsid/solvers/identify_job.hpp"
@@ -25,6 +26,7 @@ struct Stats {
   double pack_s = 0;  ///< serialising tasks and parts on rank 0
   double wait_s = 0;  ///< rank 0 idle after its own share, waiting for the others
   double local_s = 0; ///< rank 0's own share of the replays
+  std::vector<int> batch_tasks;  ///< drive tasks of each batch (for the scaling model)
 };
 
 /// MPI_Init on construction (only when LaunchedByMpi()), MPI_Finalize on
