@@ -111,14 +111,22 @@ def main():
         t_rest = r1["identify_wall_s"] - tasks * t_r
         bytes_per_task = (st["bytes_sent"] + st["bytes_received"]) / max(1, st["remote_tasks"])
 
-        def model(K, L=20e-6, B=5e9):
-            comp = sum(math.ceil(x / K) for x in m) * t_r
+        def model(K, L=20e-6, B=5e9, cores=None):
+            # K ranks on fewer cores (oversubscribed): a batch cannot finish
+            # before its tasks' total work over the cores.
+            C = cores or K
+            comp = sum(max(math.ceil(x / K), x / min(K, C)) for x in m) * t_r
             comm = sum(min(x, K - 1) * L + (x - math.ceil(x / K)) * bytes_per_task / B for x in m) if K > 1 else 0.0
             return t_rest + comp + comm
 
         def busy(K):  # parallel efficiency of the replays alone
             return sum(m) / sum(K * math.ceil(x / K) for x in m)
 
+        def table(D, n, K):  # efficiency of the replays of one Jacobian batch (2n x D tasks) and one point (D)
+            return {"jacobian": (2 * n * D) / (K * math.ceil(2 * n * D / K)), "point": D / (K * math.ceil(D / K))}
+
+        rec["workloads"] = {f"D={D},n={n}": {str(K): table(D, n, K) for K in (2, 8, 64, 512)}
+                            for D in (5, 20) for n in (4, 16, 32)}
         rec["model"] = {
             "t_replay_s": t_r, "t_rank0_other_s": t_rest, "bytes_per_remote_task": bytes_per_task,
             "batch_sizes": {str(s): m.count(s) for s in sorted(set(m))},
@@ -129,7 +137,8 @@ def main():
         }
         for r in rec["runs"]:
             r["efficiency"] = r1["identify_wall_s"] / (r["ranks"] * r["identify_wall_s"])
-            r["model_wall_s"] = model(r["ranks"])
+            r["model_wall_s"] = model(r["ranks"], cores=os.cpu_count())
+            r["cores"] = os.cpu_count()
     # Fleet throughput.
     if a.fleet_units > 0:
         fd = make_drives(a.sinsid, a.work, 3, a.fleet_drive_s, "f")
