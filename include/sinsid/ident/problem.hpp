@@ -20,8 +20,9 @@
 // Objective F(u) = sum r^2. Which slot groups are active is ObjectiveKind.
 //
 // Evaluations are pure functions of u: Evaluate() may run concurrently;
-// EvaluateMany() spreads points over threads and returns results in input
-// order, so every result is bitwise independent of the thread count.
+// EvaluateMany() spreads point x drive tasks over threads (or MPI ranks,
+// solvers/mpi) and returns results in input order, so every result is
+// bitwise independent of the thread and rank count.
 #include <atomic>
 #include <functional>
 #include <memory>
@@ -168,12 +169,14 @@ class Problem {
   /// Replace the starting point (values of the start configs) by u.
   void Rebase(const Eigen::VectorXd& u);
 
-  /// One evaluation (drives run sequentially). Thread-safe. only_drive >= 0
+  /// One evaluation (a batch of one: its drives run as parallel tasks,
+  /// through options().evaluator when set). Thread-safe. only_drive >= 0
   /// replays that drive alone (the others' slots stay 0: for derivatives by
   /// a per-drive coordinate, which cannot move them).
   Evaluation Evaluate(const Eigen::VectorXd& u, bool with_slots = false, int only_drive = -1) const;
-  /// Several points in parallel (options().threads), results in input order;
-  /// only_drive[i] (when given) as in Evaluate.
+  /// Several points: tasks point x drive on options().threads threads (or
+  /// the evaluator), merged per point in drive order, so results are bitwise
+  /// independent of where tasks ran; only_drive[i] (when given) as in Evaluate.
   std::vector<Evaluation> EvaluateMany(const std::vector<Eigen::VectorXd>& points, bool with_slots = false,
                                        const std::vector<int>& only_drive = {}) const;
   /// Drive of innovation slot k (Evaluation::slots index).
