@@ -5,7 +5,6 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <regex>
 #include <set>
 
 #include "sinsid/core/atomic_file.hpp"
@@ -24,6 +23,14 @@ Expected<nlohmann::json> ReadJsonFile(const std::string& path) {
   nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
   if (j.is_discarded()) return BadInput(path, 0, "", "not valid JSON");
   return j;
+}
+
+// ^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$ (the schema's pattern): a folder name,
+// never "..", "/" or hidden.
+bool SafeUnitName(const std::string& n) {
+  auto alnum = [](char c) { return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9'); };
+  if (n.empty() || n.size() > 128 || !alnum(n[0])) return false;
+  return std::all_of(n.begin(), n.end(), [&](char c) { return alnum(c) || c == '.' || c == '_' || c == '-'; });
 }
 
 std::string Resolve(const fs::path& base, const std::string& p) {
@@ -56,7 +63,6 @@ Expected<FleetManifest> ReadFleetManifest(const std::string& path, const std::st
   m.path = path;
   m.json = j;
   std::set<std::string> names;
-  static const std::regex kName("^[A-Za-z0-9][A-Za-z0-9._-]{0,127}$");
   for (size_t i = 0; i < j["units"].size(); ++i) {
     const nlohmann::json& u = j["units"][i];
     const std::string at = "units[" + std::to_string(i) + "]";
@@ -68,7 +74,7 @@ Expected<FleetManifest> ReadFleetManifest(const std::string& path, const std::st
     }
     if (!u.contains("name") || !u["name"].is_string()) return bad(at + ".name", "missing (a unit name)");
     const std::string name = u["name"].get<std::string>();
-    if (!std::regex_match(name, kName)) return bad(at + ".name", "\"" + name + "\": letters, digits, . _ - only (a folder name)");
+    if (!SafeUnitName(name)) return bad(at + ".name", "\"" + name + "\": letters, digits, . _ - only (a folder name)");
     if (!names.insert(name).second) return bad(at + ".name", "duplicate unit name \"" + name + "\"");
     if (!u.contains("drives") || !u["drives"].is_array() || u["drives"].empty()) {
       return bad(at + ".drives", "missing or empty: the unit's drive files (.sdrv)");
