@@ -20,8 +20,9 @@
 // Objective F(u) = sum r^2. Which slot groups are active is ObjectiveKind.
 //
 // Evaluations are pure functions of u: Evaluate() may run concurrently;
-// EvaluateMany() spreads points over threads and returns results in input
-// order, so every result is bitwise independent of the thread count.
+// EvaluateMany() spreads point x drive tasks over threads (or MPI ranks,
+// solvers/mpi) and returns results in input order, so every result is
+// bitwise independent of the thread and rank count.
 #include <atomic>
 #include <functional>
 #include <memory>
@@ -56,6 +57,13 @@ struct DriveCase {
   const replay::ReferenceTrajectory* reference = nullptr;  ///< optional truth
 };
 
+struct DrivePart;
+struct DriveTask;
+struct ObjectiveOptions;
+/// Runs per-drive evaluation tasks and returns their parts in input order
+/// (e.g. over MPI ranks, solvers/mpi/). Results must equal EvaluateDrive's.
+using DriveEvaluator = std::function<std::vector<DrivePart>(const std::vector<DriveTask>&, const ObjectiveOptions&)>;
+
 struct ObjectiveOptions {
   ObjectiveKind kind = ObjectiveKind::kInnovationLikelihood;
   double outage_position_sigma_m = 10.0;   ///< outage slot scale (position)
@@ -65,6 +73,9 @@ struct ObjectiveOptions {
   /// rejected and applied updates alike, so the observation set is fixed.
   double outlier_d2_cap = 100.0;
   int threads = 2;                         ///< EvaluateMany workers (results do not depend on it)
+  /// Set once (not per sample): where the per-drive tasks of an evaluation
+  /// run; null = threads of this process. Results do not depend on it.
+  std::shared_ptr<const DriveEvaluator> evaluator;
 };
 
 /// Per-slot observation data of one evaluation (for the Fisher information).
@@ -86,6 +97,34 @@ struct Evaluation {
   std::vector<SlotObservation> slots;  ///< innovation slots (2 per GNSS epoch per drive), when requested
   int64_t updates_rejected = 0, updates_applied = 0;
 };
+
+/// One drive's share of an evaluation: a pure function of (drive, config,
+/// reference, objective options), so it can run in any process.
+struct DriveTask {
+  int drive = 0;                                        ///< index in Problem::drives()
+  const io::Drive* data = nullptr;
+  const replay::ReferenceTrajectory* reference = nullptr;
+  replay::ReplayConfig config;                          ///< ConfigAt(u, drive)
+  bool with_slots = false;
+};
+
+/// Result of a DriveTask: the drive's rows (local offsets, 14 per GNSS
+/// epoch), its slots and replay metrics; Problem merges parts in drive order.
+struct DrivePart {
+  bool ok = false;
+  std::string error;
+  Eigen::VectorXd rows;
+  std::vector<SlotObservation> slots;  ///< 2 per GNSS epoch, when with_slots
+  double innovation_objective = 0, outage_ds_rms_m = 0, outage_ds_max_m = 0, rms_position_innovation_m = 0,
+         rms_velocity_innovation_mps = 0, truth_outage_ds_rms_m = 0;
+  int64_t updates_rejected = 0, updates_applied = 0;
+  double replay_seconds = 0;  ///< not part of the result (timing only)
+};
+
+/// The replay of one task and its residual rows (the only place they are made).
+DrivePart EvaluateDrive(const DriveTask& task, const ObjectiveOptions& options);
+/// EvaluateDrive over several tasks on options.threads threads, in input order.
+std::vector<DrivePart> EvaluateDrives(const std::vector<DriveTask>& tasks, const ObjectiveOptions& options);
 
 class Problem {
  public:
@@ -130,12 +169,14 @@ class Problem {
   /// Replace the starting point (values of the start configs) by u.
   void Rebase(const Eigen::VectorXd& u);
 
-  /// One evaluation (drives run sequentially). Thread-safe. only_drive >= 0
+  /// One evaluation (a batch of one: its drives run as parallel tasks,
+  /// through options().evaluator when set). Thread-safe. only_drive >= 0
   /// replays that drive alone (the others' slots stay 0: for derivatives by
   /// a per-drive coordinate, which cannot move them).
   Evaluation Evaluate(const Eigen::VectorXd& u, bool with_slots = false, int only_drive = -1) const;
-  /// Several points in parallel (options().threads), results in input order;
-  /// only_drive[i] (when given) as in Evaluate.
+  /// Several points: tasks point x drive on options().threads threads (or
+  /// the evaluator), merged per point in drive order, so results are bitwise
+  /// independent of where tasks ran; only_drive[i] (when given) as in Evaluate.
   std::vector<Evaluation> EvaluateMany(const std::vector<Eigen::VectorXd>& points, bool with_slots = false,
                                        const std::vector<int>& only_drive = {}) const;
   /// Drive of innovation slot k (Evaluation::slots index).
