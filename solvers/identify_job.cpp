@@ -121,6 +121,7 @@ Status ValidateIdentifyRequest(const IdentifyRequest& r) {
   if (!r.preset.empty() && !replay::FindImuPreset(r.preset)) return bad("preset", "expected navigation, tactical or mems");
   if (auto names = ident::ExpandParameterList(r.params); !names) {
     Error e = names.error();
+    if (!e.field.empty() && e.field != "params") e.message = e.field + ": " + e.message;  // the name stays in the message
     e.field = "params";
     return e;
   }
