@@ -7,7 +7,11 @@
 #include <fstream>
 #include <set>
 
+#include <chrono>
+
 #include "sinsid/core/atomic_file.hpp"
+#include "sinsid/report/report.hpp"
+#include "sinsid/solvers/identify_io.hpp"
 
 namespace fs = std::filesystem;
 
@@ -147,6 +151,11 @@ Status PrepareFleetDir(const FleetManifest& m, const std::string& dir, bool forc
   return core::WriteFileAtomic(copy.string(), text, true);
 }
 
+nlohmann::json ReadFleetUnitStatus(const std::string& dir, const std::string& unit) {
+  auto j = ReadJsonFile((fs::path(FleetUnitDir(dir, unit)) / kUnitStatus).string());
+  return j && j->is_object() ? *j : nlohmann::json::object();
+}
+
 bool FleetUnitDone(const std::string& dir, const std::string& unit) {
   auto j = ReadJsonFile((fs::path(FleetUnitDir(dir, unit)) / kUnitStatus).string());
   return j && j->is_object() && j->value("status", "") == "ok";
@@ -266,6 +275,86 @@ Status WriteFleetSummary(const FleetManifest& m, const std::string& dir) {
   const nlohmann::json s = FleetSummary(m, dir);
   if (Status st = core::WriteFileAtomic((fs::path(dir) / "fleet-summary.json").string(), s.dump(2) + "\n", true); !st) return st;
   return core::WriteFileAtomic((fs::path(dir) / "index.html").string(), FleetHtml(s), true);
+}
+
+FleetUnitOutcome RunFleetUnit(const FleetManifest& m, const std::string& dir, size_t unit, const FleetBatchHooks& hooks) {
+  const FleetUnit& u = m.units[unit];
+  const auto t0 = std::chrono::steady_clock::now();
+  auto wall = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  FleetUnitOutcome out;
+  out.error = u.problem;
+  if (out.error.empty()) {
+    IdentifyRequest q = u.request;
+    q.force = true;  // the unit folder belongs to this batch; the unit was not finished
+    IdentifyJobHooks h;
+    h.tool_version = hooks.tool_version;
+    h.git_hash = hooks.git_hash;
+    if (hooks.now_utc) h.started_utc = hooks.now_utc();
+    h.stop = hooks.stop;
+    if (hooks.note) h.note = [&](const std::string& s) { hooks.note(u.name, s); };
+    if (hooks.progress) h.progress = [&](const std::string& st, const TraceEntry& t) { hooks.progress(u.name, st, t); };
+    if (hooks.begin_unit) hooks.begin_unit(unit, &h);
+    auto job = RunIdentifyJob(q, h);
+    if (hooks.end_unit) hooks.end_unit();
+    if (!job) {
+      out.error = job.error().ToString();
+    } else {
+      out.evaluations = job->result.evaluations;
+      if (job->result.interrupted) {
+        out.interrupted = true;  // not marked done: a resume redoes it
+        out.wall_s = wall();
+        return out;
+      }
+      if (hooks.report) {
+        report::ReportOptions ropt = RunReportOptions(hooks.tool_version);
+        ropt.overwrite = true;
+        report::ReportInfo info;
+        const std::string ud = FleetUnitDir(dir, u.name);
+        const std::string html = (fs::path(ud) / "report.html").string();
+        if (Status s = report::WriteReport(ud, html, ropt, &info); !s) out.error = "report: " + s.error().ToString();
+      }
+    }
+  }
+  out.wall_s = wall();
+  if (Status s = WriteFleetUnitStatus(dir, u.name, out.error.empty(), out.error, out.wall_s); !s) {
+    out.status_error = s.error().ToString();
+  }
+  return out;
+}
+
+std::string FleetUnitLine(const FleetUnitOutcome& o) {
+  if (o.interrupted) return "interrupted (best point so far written, not marked done)";
+  return o.error.empty() ? "ok" : "failed: " + o.error;
+}
+
+Expected<FleetBatchResult> RunFleetBatch(const FleetManifest& m, const std::string& dir, bool force,
+                                         const FleetBatchHooks& hooks) {
+  if (Status s = PrepareFleetDir(m, dir, force); !s) return s.error();
+  const auto order = FleetRunOrder(m);
+  const auto t_batch = std::chrono::steady_clock::now();
+  FleetBatchResult out;
+  for (size_t n = 0; n < order.size(); ++n) {
+    const FleetUnit& u = m.units[order[n]];
+    if (!force && FleetUnitDone(dir, u.name)) {
+      ++out.skipped;
+      if (hooks.unit_done) hooks.unit_done(n + 1, order.size(), u.name, "done earlier, skipped", 0);
+      continue;
+    }
+    const FleetUnitOutcome o = RunFleetUnit(m, dir, order[n], hooks);
+    out.evaluations += o.evaluations;
+    if (hooks.unit_done) hooks.unit_done(n + 1, order.size(), u.name, FleetUnitLine(o), o.wall_s);
+    if (o.interrupted) {
+      out.interrupted = true;
+      break;
+    }
+    if (!o.status_error.empty()) return IoError(dir, o.status_error);
+    ++out.ran;
+    if (!o.error.empty()) ++out.failed;
+    if (Status s = WriteFleetSummary(m, dir); !s) return s.error();
+  }
+  if (Status s = WriteFleetSummary(m, dir); !s) return s.error();
+  out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_batch).count();
+  return out;
 }
 
 }  // namespace sinsid::solvers

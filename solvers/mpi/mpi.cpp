@@ -19,7 +19,11 @@
 namespace sinsid::solvers::mpi {
 namespace {
 
-constexpr int kTagTasks = 11, kTagParts = 12, kTagEnd = 13, kTagControl = 14;
+constexpr int kTagTasks = 11, kTagParts = 12, kTagEnd = 13, kTagControl = 14, kTagText = 15;
+// Fleet dispatcher (world communicator): a group leader asks for a unit, world rank 0 assigns one.
+constexpr int kTagReady = 16, kTagAssign = 17;
+// WorkerLoop's return when a text message arrived (control values are >= -1).
+constexpr int kTextArrived = INT_MIN + 1;
 
 using Clock = std::chrono::steady_clock;
 double Since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
@@ -157,11 +161,11 @@ ident::DrivePart Failed(const std::string& why) {
   return p;
 }
 
-std::vector<char> ReceiveFrom(int source, int tag, MPI_Status* st) {
+std::vector<char> ReceiveFrom(MPI_Comm comm, int source, int tag, MPI_Status* st) {
   int n = 0;
   MPI_Get_count(st, MPI_CHAR, &n);
   std::vector<char> buf(static_cast<size_t>(std::max(n, 0)));
-  MPI_Recv(buf.data(), n, MPI_CHAR, source, tag, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+  MPI_Recv(buf.data(), n, MPI_CHAR, source, tag, comm, MPI_STATUS_IGNORE);
   return buf;
 }
 
@@ -174,6 +178,9 @@ int EnvInt(const char* name, int fallback) {
 
 struct Session::Impl {
   std::mutex mu;                 // one batch at a time (MPI is used by one thread)
+  MPI_Comm comm = MPI_COMM_WORLD;  // the world, or a rank group's (Split)
+  bool owner = true;               // the world session: MPI_Finalize at the end
+  std::vector<int> world;          // world rank of each member (messages name world ranks)
   std::vector<bool> alive;       // rank 0 only
   std::vector<std::vector<char>> abandoned;  // send buffers of failed ranks (never freed while MPI may read them)
 };
@@ -195,12 +202,15 @@ Expected<std::unique_ptr<Session>> Session::Init(int* argc, char*** argv) {
   MPI_Comm_rank(MPI_COMM_WORLD, &s->rank_);
   MPI_Comm_size(MPI_COMM_WORLD, &s->size_);
   s->impl_->alive.assign(static_cast<size_t>(s->size_), true);
+  for (int r = 0; r < s->size_; ++r) s->impl_->world.push_back(r);
+  s->world_rank_ = s->rank_;
   // Errors come back as codes (a failed rank must not abort rank 0 silently).
   MPI_Comm_set_errhandler(MPI_COMM_WORLD, MPI_ERRORS_RETURN);
   return s;
 }
 
 Session::~Session() {
+  if (!impl_ || !impl_->owner) return;  // a rank group: MPI ends with the world session
   int finalized = 0;
   MPI_Finalized(&finalized);
   if (!finalized) MPI_Finalize();
@@ -276,7 +286,7 @@ std::shared_ptr<const ident::DriveEvaluator> Session::MakeEvaluator(const JobInp
           p.buf = std::move(w.b);
           stats_.bytes_sent += static_cast<int64_t>(p.buf.size());
           stats_.remote_tasks += static_cast<int64_t>(p.tasks.size());
-          MPI_Isend(p.buf.data(), static_cast<int>(p.buf.size()), MPI_CHAR, r, kTagTasks, MPI_COMM_WORLD, &p.req);
+          MPI_Isend(p.buf.data(), static_cast<int>(p.buf.size()), MPI_CHAR, r, kTagTasks, im.comm, &p.req);
           pending.push_back(std::move(p));
         }
         stats_.pack_s += Since(t_pack);
@@ -299,9 +309,9 @@ std::shared_ptr<const ident::DriveEvaluator> Session::MakeEvaluator(const JobInp
             if (p.done) continue;
             int flag = 0;
             MPI_Status st;
-            MPI_Iprobe(p.rank, kTagParts, MPI_COMM_WORLD, &flag, &st);
+            MPI_Iprobe(p.rank, kTagParts, im.comm, &flag, &st);
             if (!flag) continue;
-            std::vector<char> buf = ReceiveFrom(p.rank, kTagParts, &st);
+            std::vector<char> buf = ReceiveFrom(im.comm, p.rank, kTagParts, &st);
             MPI_Wait(&p.req, MPI_STATUS_IGNORE);
             stats_.bytes_received += static_cast<int64_t>(buf.size());
             const auto t_un = Clock::now();
@@ -326,9 +336,11 @@ std::shared_ptr<const ident::DriveEvaluator> Session::MakeEvaluator(const JobInp
               if (failure_.empty()) {
                 char msg[200];
                 if (killed) {
-                  std::snprintf(msg, sizeof msg, "MPI rank %d did not answer: the launcher is ending the job (a rank exited)", p.rank);
+                  std::snprintf(msg, sizeof msg, "MPI rank %d did not answer: the launcher is ending the job (a rank exited)",
+                                im.world[static_cast<size_t>(p.rank)]);
                 } else {
-                  std::snprintf(msg, sizeof msg, "MPI rank %d did not answer within %g s", p.rank, timeout_s);
+                  std::snprintf(msg, sizeof msg, "MPI rank %d did not answer within %g s",
+                                im.world[static_cast<size_t>(p.rank)], timeout_s);
                 }
                 failure_ = msg;
               }
@@ -418,8 +430,11 @@ std::vector<char> AnswerBatch(const std::vector<char>& buf, const JobInputs* inp
 }
 
 // Worker loop: answers batches until the job ends (returns INT_MIN) or a
-// control integer arrives (returns it, when accept_control).
-int WorkerLoop(const JobInputs* inputs, int threads, int rank, bool accept_control) {
+// control integer arrives (returns it, when accept_control), or a text
+// (returns kTextArrived with the text, when `text` is given).
+// `rank` is the world rank (the test hooks below name world ranks).
+int WorkerLoop(MPI_Comm comm, const JobInputs* inputs, int threads, int rank, bool accept_control,
+               std::string* text = nullptr) {
   const int hang_rank = EnvInt("SINSID_MPI_DEBUG_HANG_RANK", -1);
   const int exit_rank = EnvInt("SINSID_MPI_DEBUG_EXIT_RANK", -1);
   const int after = EnvInt("SINSID_MPI_DEBUG_AFTER_BATCHES", 0);
@@ -427,8 +442,8 @@ int WorkerLoop(const JobInputs* inputs, int threads, int rank, bool accept_contr
   int served = 0;
   for (;;) {
     MPI_Status st;
-    if (MPI_Probe(0, MPI_ANY_TAG, MPI_COMM_WORLD, &st) != MPI_SUCCESS) return INT_MIN;
-    std::vector<char> buf = ReceiveFrom(0, st.MPI_TAG, &st);
+    if (MPI_Probe(0, MPI_ANY_TAG, comm, &st) != MPI_SUCCESS) return INT_MIN;
+    std::vector<char> buf = ReceiveFrom(comm, 0, st.MPI_TAG, &st);
     if (st.MPI_TAG == kTagEnd) {
       if (!accept_control) return INT_MIN;
       continue;  // a job this rank was not serving (it failed to load it too)
@@ -439,6 +454,11 @@ int WorkerLoop(const JobInputs* inputs, int threads, int rank, bool accept_contr
       if (accept_control) return v;
       continue;
     }
+    if (st.MPI_TAG == kTagText) {
+      if (text == nullptr) continue;
+      text->assign(buf.begin(), buf.end());
+      return kTextArrived;
+    }
     if (st.MPI_TAG != kTagTasks) continue;
     // Test hooks (tests/mpi): a rank that stops answering, or dies.
     if (served >= after && rank == hang_rank) {
@@ -447,38 +467,112 @@ int WorkerLoop(const JobInputs* inputs, int threads, int rank, bool accept_contr
     if (served >= after && rank == exit_rank) std::_Exit(9);
     ++served;
     std::vector<char> out = AnswerBatch(buf, inputs, threads, rank);
-    MPI_Send(out.data(), static_cast<int>(out.size()), MPI_CHAR, 0, kTagParts, MPI_COMM_WORLD);
+    MPI_Send(out.data(), static_cast<int>(out.size()), MPI_CHAR, 0, kTagParts, comm);
   }
 }
 
 }  // namespace
 
 Status Session::Serve(const JobInputs& inputs, int threads) {
-  WorkerLoop(&inputs, threads, rank_, false);
+  WorkerLoop(impl_->comm, &inputs, threads, world_rank_, false);
   return {};
 }
 
 int Session::ReceiveControl() {
   for (;;) {
-    const int v = WorkerLoop(nullptr, 1, rank_, true);
+    const int v = WorkerLoop(impl_->comm, nullptr, 1, world_rank_, true);
     if (v != INT_MIN) return v;
   }
 }
 
-void Session::DrainJob() { WorkerLoop(nullptr, 1, rank_, false); }
+std::string Session::ReceiveText() {
+  std::string t;
+  for (;;) {
+    if (WorkerLoop(impl_->comm, nullptr, 1, world_rank_, true, &t) == kTextArrived) return t;
+  }
+}
+
+void Session::SendText(const std::string& text) {
+  for (int r = 1; r < size_; ++r) {
+    if (!impl_->alive[static_cast<size_t>(r)]) continue;
+    MPI_Send(text.data(), static_cast<int>(text.size()), MPI_CHAR, r, kTagText, impl_->comm);
+  }
+}
+
+void Session::DrainJob() { WorkerLoop(impl_->comm, nullptr, 1, world_rank_, false); }
 
 void Session::EndJob() {
   for (int r = 1; r < size_; ++r) {
     if (!impl_->alive[static_cast<size_t>(r)]) continue;
-    MPI_Send(nullptr, 0, MPI_CHAR, r, kTagEnd, MPI_COMM_WORLD);
+    MPI_Send(nullptr, 0, MPI_CHAR, r, kTagEnd, impl_->comm);
   }
 }
 
 void Session::SendControl(int value) {
   for (int r = 1; r < size_; ++r) {
     if (!impl_->alive[static_cast<size_t>(r)]) continue;
-    MPI_Send(&value, sizeof value, MPI_CHAR, r, kTagControl, MPI_COMM_WORLD);
+    MPI_Send(&value, sizeof value, MPI_CHAR, r, kTagControl, impl_->comm);
   }
+}
+
+std::unique_ptr<Session> Session::Split(int color) {
+  MPI_Comm sub = MPI_COMM_NULL;
+  MPI_Comm_split(impl_->comm, color < 0 ? MPI_UNDEFINED : color, rank_, &sub);
+  if (sub == MPI_COMM_NULL) return nullptr;
+  MPI_Comm_set_errhandler(sub, MPI_ERRORS_RETURN);
+  std::unique_ptr<Session> g(new Session());
+  g->impl_ = std::make_shared<Impl>();
+  g->impl_->comm = sub;
+  g->impl_->owner = false;
+  MPI_Comm_rank(sub, &g->rank_);
+  MPI_Comm_size(sub, &g->size_);
+  g->world_rank_ = world_rank_;
+  g->impl_->alive.assign(static_cast<size_t>(g->size_), true);
+  // Member r's world rank, for the messages that name a failed rank.
+  MPI_Group wg = MPI_GROUP_NULL, sg = MPI_GROUP_NULL;
+  MPI_Comm_group(MPI_COMM_WORLD, &wg);
+  MPI_Comm_group(sub, &sg);
+  std::vector<int> mine(static_cast<size_t>(g->size_)), theirs(static_cast<size_t>(g->size_));
+  for (int r = 0; r < g->size_; ++r) mine[static_cast<size_t>(r)] = r;
+  MPI_Group_translate_ranks(sg, g->size_, mine.data(), wg, theirs.data());
+  g->impl_->world = theirs;
+  MPI_Group_free(&sg);
+  MPI_Group_free(&wg);
+  g->timeout_s = timeout_s;
+  g->stop = stop;
+  g->terminated = terminated;
+  return g;
+}
+
+int Session::RequestUnit(int finished, int state) {
+  const int32_t msg[2] = {finished, state};
+  MPI_Send(msg, sizeof msg, MPI_CHAR, 0, kTagReady, impl_->comm);
+  int32_t unit = -1;
+  MPI_Recv(&unit, sizeof unit, MPI_CHAR, 0, kTagAssign, impl_->comm, MPI_STATUS_IGNORE);
+  return unit;
+}
+
+int Session::NextRequest(int* finished, int* state, double poll_s, const std::function<void()>& poll) {
+  for (;;) {
+    int flag = 0;
+    MPI_Status st;
+    MPI_Iprobe(MPI_ANY_SOURCE, kTagReady, impl_->comm, &flag, &st);
+    if (flag) {
+      int32_t msg[2] = {-1, 0};
+      MPI_Recv(msg, sizeof msg, MPI_CHAR, st.MPI_SOURCE, kTagReady, impl_->comm, MPI_STATUS_IGNORE);
+      *finished = msg[0];
+      *state = msg[1];
+      return st.MPI_SOURCE;
+    }
+    if (poll) poll();
+    if (terminated != nullptr && terminated->load()) return -1;  // the launcher is ending the job
+    std::this_thread::sleep_for(std::chrono::duration<double>(poll_s));
+  }
+}
+
+void Session::Assign(int rank, int unit) {
+  const int32_t u = unit;
+  MPI_Send(&u, sizeof u, MPI_CHAR, rank, kTagAssign, impl_->comm);
 }
 
 }  // namespace sinsid::solvers::mpi

@@ -13,6 +13,8 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <iomanip>
+#include <sstream>
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
@@ -73,6 +75,16 @@ class Scheduler {
   Scheduler(Service& svc, const ServerOptions& o) : svc_(svc), o_(o) {
     workers_ = o.workers > 0 ? o.workers : std::max(1u, std::thread::hardware_concurrency());
     exe_ = o.worker_exe.empty() ? fs::read_symlink("/proc/self/exe").string() : o.worker_exe;
+    launcher_ = SplitLauncher(o.service.launcher);
+  }
+
+  /// `--launcher 'mpirun -n 16 --hostfile H'` as argv: words split at
+  /// blanks, "double quoted" words kept whole (no shell is involved).
+  static std::vector<std::string> SplitLauncher(const std::string& s) {
+    std::vector<std::string> out;
+    std::istringstream in(s);
+    for (std::string w; in >> std::quoted(w);) out.push_back(w);
+    return out;
   }
   void Start() {
     // Recovery: running jobs whose worker is gone are queued again (attempt
@@ -147,10 +159,29 @@ class Scheduler {
     fs::create_directories(dir, ec);
     const std::string log = (dir / "worker.log").string();
     const std::string id = std::to_string(job);
-    std::vector<std::string> args = {exe_, "serve", "worker", "--data", o_.service.data_dir, "--job", id};
+    // Identify and fleet jobs through the launcher (mpirun ... sinsid serve
+    // worker ...: every rank runs the worker, rank 0 the job), the others
+    // as one plain process.
+    bool launched = false;
+    if (!launcher_.empty()) {
+      auto j = svc_.JobJson(job, nullptr);
+      launched = j && LaunchedKind((*j)["kind"].get<std::string>());
+    }
+    std::vector<std::string> args;
+    if (launched) args = launcher_;
+    for (const std::string& a : {exe_, std::string("serve"), std::string("worker"), std::string("--data"),
+                                 o_.service.data_dir, std::string("--job"), id}) {
+      args.push_back(a);
+    }
     if (!o_.service.import_root.empty()) {
       args.push_back("--import-root");
       args.push_back(o_.service.import_root);
+    }
+    if (launched) {
+      std::ostringstream t;
+      t << o_.service.mpi_timeout_s;
+      args.push_back("--mpi-timeout");
+      args.push_back(t.str());
     }
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
@@ -173,7 +204,9 @@ class Scheduler {
     posix_spawnattr_setpgroup(&at, 0);
     posix_spawnattr_setflags(&at, POSIX_SPAWN_SETSIGMASK | POSIX_SPAWN_SETSIGDEF | POSIX_SPAWN_SETPGROUP);
     pid_t pid = 0;
-    const int rc = posix_spawn(&pid, exe_.c_str(), &fa, &at, argv.data(), environ);
+    // The launcher is looked up on PATH (posix_spawnp), the worker is this binary.
+    const int rc = launched ? posix_spawnp(&pid, args[0].c_str(), &fa, &at, argv.data(), environ)
+                            : posix_spawn(&pid, exe_.c_str(), &fa, &at, argv.data(), environ);
     posix_spawn_file_actions_destroy(&fa);
     posix_spawnattr_destroy(&at);
     if (rc != 0) {
@@ -188,6 +221,7 @@ class Scheduler {
   const ServerOptions& o_;
   int workers_ = 1;
   std::string exe_;
+  std::vector<std::string> launcher_;
   std::map<pid_t, int64_t> children_;
   std::map<int64_t, int> adopted_;
   std::thread thread_;

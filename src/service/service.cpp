@@ -179,12 +179,17 @@ json DriveJsonRow(SQLite::Statement& q) {
 constexpr const char* kJobColumns =
     "id, kind, state, unit, drives_json, holdout_json, options_json, priority, attempts, max_attempts, created_utc, "
     "started_utc, finished_utc, progress_json, error, artifacts_json, calibration_version, worker_pid, "
-    "config_version, idempotency_key";
+    "config_version, idempotency_key, units_json";
 json JobJsonRow(SQLite::Statement& q) {
+  // A fleet job's units: serial, drives, holdout, the calibration version
+  // it started from and, once done, the status and proposed version of each.
+  json units = ParseStored(Str(q, 20));
+  for (auto& u : units) u.erase("config");
   return {{"id", q.getColumn(0).getInt64()},
           {"kind", Str(q, 1)},
           {"state", Str(q, 2)},
-          {"unit", Str(q, 3)},
+          {"unit", q.getColumn(3).isNull() ? json(nullptr) : json(Str(q, 3))},
+          {"units", units},
           {"drives", ParseStored(Str(q, 4))},
           {"holdout", ParseStored(Str(q, 5))},
           {"options", ParseStored(Str(q, 6))},
@@ -222,10 +227,18 @@ const std::set<std::string>& IdentifyOptionKeys() {
   return k;
 }
 const std::set<std::string>& JobKinds() {
-  static const std::set<std::string> k = {"identify", "replay", "report", "allan", "calibrate-static"};
+  static const std::set<std::string> k = {"identify", "replay", "report", "allan", "calibrate-static", "fleet"};
   return k;
 }
-std::string JoinKinds() { return "identify, replay, report, allan or calibrate-static"; }
+std::string JoinKinds() { return "identify, fleet, replay, report, allan or calibrate-static"; }
+/// A fleet job's options: the fleet manifest's (schemas/fleet-manifest.schema.json),
+/// report, and ranks-per-unit (under a launcher; `fleet identify --ranks-per-unit`).
+const std::set<std::string>& FleetOptionKeys() {
+  static const std::set<std::string> k = {"params", "priors", "param-config", "solver", "objective", "loss",
+                                          "max-rounds", "max-iterations", "max-evals", "threads", "starts",
+                                          "restarts", "max-time", "min-gain", "preset", "report", "ranks-per-unit"};
+  return k;
+}
 /// allan of static drives (the .sdrv inputs are the job's drives).
 const std::set<std::string>& AllanOptionKeys() {
   static const std::set<std::string> k = {"points-per-octave", "gm-terms", "robust", "outlier-k", "report"};
@@ -814,25 +827,43 @@ Reply Service::GetDrive(const std::string& id) {
 // --- jobs --------------------------------------------------------------------
 
 Reply Service::SubmitJob(const Caller& c, const json& body) {
-  if (auto e = CheckObject(body, {"kind", "unit", "drives", "holdout", "options", "priority", "idempotency_key"},
-                           {"kind", "unit"})) {
+  if (auto e = CheckObject(body, {"kind", "unit", "units", "drives", "holdout", "options", "priority", "idempotency_key"},
+                           {"kind"})) {
     return *e;
   }
   if (auto e = CheckString(body, "kind", true)) return *e;
-  if (auto e = CheckString(body, "unit", true)) return *e;
   if (auto e = CheckString(body, "idempotency_key")) return *e;
-  const std::string kind = body["kind"], unit = body["unit"];
-  if (!JobKinds().count(kind)) {
-    return ErrorReply(400, "bad_kind", "kind: " + JoinKinds() + " (allan and calibrate-static are CLI-only in this version)",
-                      "kind");
+  const std::string kind = body["kind"];
+  if (!JobKinds().count(kind)) return ErrorReply(400, "bad_kind", "kind: " + JoinKinds(), "kind");
+  // A fleet job (sinsid fleet identify) names several units, each with its
+  // drives; every other kind names one unit.
+  const bool fleet = kind == "fleet";
+  std::string unit;
+  if (fleet) {
+    for (const char* k : {"unit", "drives", "holdout"}) {
+      if (body.contains(k)) {
+        return ErrorReply(400, "unknown_field", "a fleet job lists units[] (unit, drives, holdout)", k);
+      }
+    }
+    if (!body.contains("units")) return ErrorReply(400, "missing_field", "required field is missing", "units");
+    if (!body["units"].is_array()) return ErrorReply(400, "wrong_type", "must be an array of {unit, drives, holdout}", "units");
+    if (body["units"].empty() || body["units"].size() > kMaxListItems) {
+      return ErrorReply(400, "out_of_range", "1 to 1000 units", "units");
+    }
+  } else {
+    if (body.contains("units")) return ErrorReply(400, "unknown_field", "only fleet jobs list units", "units");
+    if (!body.contains("unit")) return ErrorReply(400, "missing_field", "required field is missing", "unit");
+    if (auto e = CheckString(body, "unit", true)) return *e;
+    unit = body["unit"];
+    if (kind != "report" && kind != "calibrate-static" && !body.contains("drives")) {
+      return ErrorReply(400, "missing_field", "required field is missing", "drives");
+    }
+    if (!std::regex_match(unit, SerialPattern())) return ErrorReply(400, "bad_serial", "not a valid serial", "unit");
   }
-  if (kind != "report" && kind != "calibrate-static" && !body.contains("drives")) {
-    return ErrorReply(400, "missing_field", "required field is missing", "drives");
-  }
-  if (!std::regex_match(unit, SerialPattern())) return ErrorReply(400, "bad_serial", "not a valid serial", "unit");
   json options = body.value("options", json::object());
   if (!options.is_object()) return ErrorReply(400, "wrong_type", "must be an object", "options");
   const auto& allowed = kind == "identify"           ? IdentifyOptionKeys()
+                        : kind == "fleet"            ? FleetOptionKeys()
                         : kind == "replay"           ? ReplayOptionKeys()
                         : kind == "allan"            ? AllanOptionKeys()
                         : kind == "calibrate-static" ? StaticCalibrationOptionKeys()
@@ -840,13 +871,20 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
   for (auto it = options.begin(); it != options.end(); ++it) {
     if (!allowed.count(it.key())) return ErrorReply(400, "unknown_field", "not an option of " + kind + " jobs", "options." + it.key());
   }
-  if (kind == "identify") {
+  if (kind == "identify" || kind == "fleet") {
     // Types and values exactly as the CLI's request parser checks them.
     json probe = options;
     if (probe.contains("report") && !probe["report"].is_boolean()) {
       return ErrorReply(400, "wrong_type", "must be a boolean", "options.report");
     }
     probe.erase("report");
+    if (probe.contains("ranks-per-unit")) {
+      const json& g = probe["ranks-per-unit"];
+      if (!g.is_number_integer() || g.get<int64_t>() < 0 || g.get<int64_t>() > 100000) {
+        return ErrorReply(400, "bad_option", "an integer 0 (auto) to 100000", "options.ranks-per-unit");
+      }
+      probe.erase("ranks-per-unit");
+    }
     probe["drives"] = json::array({"x"});
     probe["output"] = "x";
     auto req = solvers::IdentifyRequestFromJson(probe, "options");
@@ -924,16 +962,18 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
     if (!std::regex_match(key, NamePattern())) return ErrorReply(400, "bad_key", "1-128 of [A-Za-z0-9._:-]", "idempotency_key");
   }
   auto db = store_->Connect();
-  if (!UnitExists(*db, unit)) return ErrorReply(404, "not_found", "no unit with this serial", "unit");
-  auto check_drives = [&](const char* field, json* out) -> std::optional<Reply> {
+  if (!fleet && !UnitExists(*db, unit)) return ErrorReply(404, "not_found", "no unit with this serial", "unit");
+  auto check_drives_of = [&](const json& holder, const std::string& field, const std::string& unit,
+                             json* out) -> std::optional<Reply> {
     *out = json::array();
-    if (!body.contains(field)) return std::nullopt;
-    const json& a = body[field];
+    const std::string key = field.substr(field.rfind('.') + 1);
+    if (!holder.contains(key)) return std::nullopt;
+    const json& a = holder[key];
     if (!a.is_array()) return ErrorReply(400, "wrong_type", "must be an array of drive ids", field);
     if (a.size() > kMaxListItems) return ErrorReply(400, "too_many", "at most 1000 drives", field);
     std::set<std::string> seen;
     for (size_t i = 0; i < a.size(); ++i) {
-      const std::string f = std::string(field) + "[" + std::to_string(i) + "]";
+      const std::string f = field + "[" + std::to_string(i) + "]";
       if (!a[i].is_string()) return ErrorReply(400, "wrong_type", "must be a drive id (SHA-256)", f);
       const std::string id = a[i];
       if (!IsSha256(id)) return ErrorReply(400, "bad_id", "not a drive id (64 hex digits)", f);
@@ -946,9 +986,44 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
     }
     return std::nullopt;
   };
+  auto check_drives = [&](const char* field, json* out) { return check_drives_of(body, field, unit, out); };
+  auto check_holdout = [](const json& drives, const json& holdout) -> std::optional<Reply> {
+    for (const auto& h : holdout) {
+      for (const auto& d : drives) {
+        if (h == d) return ErrorReply(400, "duplicate", "a drive cannot be fitted and held out", "holdout");
+      }
+    }
+    return std::nullopt;
+  };
   json drives, holdout;
-  if (auto e = check_drives("drives", &drives)) return *e;
-  if (auto e = check_drives("holdout", &holdout)) return *e;
+  json units = json::array();  // fleet: per unit its drives and its calibration at submission
+  if (fleet) {
+    std::set<std::string> serials;
+    for (size_t i = 0; i < body["units"].size(); ++i) {
+      const json& u = body["units"][i];
+      const std::string at = "units[" + std::to_string(i) + "]";
+      if (!u.is_object()) return ErrorReply(400, "wrong_type", "must be an object {unit, drives, holdout}", at);
+      for (auto it = u.begin(); it != u.end(); ++it) {
+        if (it.key() != "unit" && it.key() != "drives" && it.key() != "holdout") {
+          return ErrorReply(400, "unknown_field", "a fleet unit has unit, drives and holdout", at + "." + it.key());
+        }
+      }
+      if (!u.contains("unit") || !u["unit"].is_string()) return ErrorReply(400, "missing_field", "a unit serial", at + ".unit");
+      const std::string serial = u["unit"];
+      if (!std::regex_match(serial, SerialPattern())) return ErrorReply(400, "bad_serial", "not a valid serial", at + ".unit");
+      if (!serials.insert(serial).second) return ErrorReply(400, "duplicate", "unit listed twice", at + ".unit");
+      if (!UnitExists(*db, serial)) return ErrorReply(404, "not_found", "no unit with this serial", at + ".unit");
+      json d, h;
+      if (auto e = check_drives_of(u, at + ".drives", serial, &d)) return *e;
+      if (auto e = check_drives_of(u, at + ".holdout", serial, &h)) return *e;
+      if (d.empty()) return ErrorReply(400, "missing_field", "at least one drive", at + ".drives");
+      if (auto e = check_holdout(d, h)) return *e;
+      units.push_back({{"unit", serial}, {"drives", d}, {"holdout", h}});
+    }
+  } else {
+    if (auto e = check_drives("drives", &drives)) return *e;
+    if (auto e = check_drives("holdout", &holdout)) return *e;
+  }
   if (kind == "report") {
     // The drives of the job reported on (provenance; the report shows the
     // replayed drive's GNSS and raw signals).
@@ -960,17 +1035,17 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
       return ErrorReply(409, "not_finished", "the job is " + Str(q, 1) + ": nothing to report yet", "options.job");
     }
     if (Str(q, 3) == "report") return ErrorReply(400, "bad_option", "a report job cannot report on a report job", "options.job");
+    if (Str(q, 3) == "fleet") {
+      return ErrorReply(400, "bad_option", "a fleet job's per-unit reports are among its artifacts (options.report)",
+                        "options.job");
+    }
     drives = ParseStored(Str(q, 2));
   }
-  if (drives.empty() && kind != "calibrate-static") return ErrorReply(400, "missing_field", "at least one drive", "drives");
+  if (drives.empty() && kind != "calibrate-static" && !fleet) return ErrorReply(400, "missing_field", "at least one drive", "drives");
   if (kind == "replay" && (drives.size() != 1 || !holdout.empty())) {
     return ErrorReply(400, "bad_request", "a replay job has exactly one drive and no holdout", "drives");
   }
-  for (const auto& h : holdout) {
-    for (const auto& d : drives) {
-      if (h == d) return ErrorReply(400, "duplicate", "a drive cannot be fitted and held out", "holdout");
-    }
-  }
+  if (auto e = check_holdout(drives, holdout)) return *e;
   json canonical = body;
   canonical.erase("idempotency_key");
   const std::string request_sha = Sha256Hex(canonical.dump());
@@ -997,21 +1072,37 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
       return r;
     }
   }
-  // The job runs with the unit's current calibration at submission.
-  const int64_t version = CurrentVersion(*db, unit);
-  std::string config;
-  {
+  // The job runs with the unit's current calibration at submission (a
+  // fleet job: each unit's).
+  auto current = [&](const std::string& serial, int64_t* version) {
+    *version = CurrentVersion(*db, serial);
     SQLite::Statement q(*db, "SELECT config_json FROM calibrations WHERE unit = ? AND version = ?");
-    q.bind(1, unit);
-    q.bind(2, version);
-    if (q.executeStep()) config = Str(q, 0);
+    q.bind(1, serial);
+    q.bind(2, *version);
+    return q.executeStep() ? Str(q, 0) : std::string();
+  };
+  int64_t version = 0;
+  std::string config;
+  if (fleet) {
+    for (auto& u : units) {
+      int64_t v = 0;
+      u["config"] = current(u["unit"], &v);
+      u["config_version"] = v;
+    }
+  } else {
+    config = current(unit, &version);
   }
   SQLite::Statement ins(*db,
                         "INSERT INTO jobs(kind, state, unit, drives_json, holdout_json, options_json, config_json, "
                         "config_version, priority, max_attempts, created_utc, idempotency_key, request_sha256, "
-                        "submitted_by) VALUES(?, 'queued', ?,?,?,?,?,?,?,?,?,?,?,?)");
+                        "submitted_by, units_json) VALUES(?, 'queued', ?,?,?,?,?,?,?,?,?,?,?,?,?)");
   ins.bind(1, kind);
-  ins.bind(2, unit);
+  if (fleet) {
+    ins.bind(2);
+  } else {
+    ins.bind(2, unit);
+  }
+  ins.bind(14, units.dump());
   ins.bind(3, drives.dump());
   ins.bind(4, holdout.dump());
   ins.bind(5, options.dump());
@@ -1055,7 +1146,8 @@ Reply Service::ListJobs(const std::string& state, const std::string& unit, const
   if (!kind.empty() && !JobKinds().count(kind)) return ErrorReply(400, "bad_kind", "kind: " + JoinKinds(), "kind");
   auto db = store_->Connect();
   SQLite::Statement q(*db, std::string("SELECT ") + kJobColumns +
-                               " FROM jobs WHERE (?1 = '' OR state = ?1) AND (?2 = '' OR unit = ?2) AND "
+                               " FROM jobs WHERE (?1 = '' OR state = ?1) AND (?2 = '' OR unit = ?2 OR "
+                               "EXISTS(SELECT 1 FROM json_each(jobs.units_json) WHERE json_extract(value, '$.unit') = ?2)) AND "
                                "(?3 = '' OR kind = ?3) ORDER BY id DESC LIMIT 10000");
   q.bind(1, state);
   q.bind(2, unit);
@@ -1094,11 +1186,14 @@ Reply Service::CancelJob(const Caller& c, const std::string& id) {
   {
     auto db = store_->Connect();
     WriteTransaction tx(db);
-    SQLite::Statement q(*db, "SELECT state, worker_pid FROM jobs WHERE id = ?");
+    SQLite::Statement q(*db, "SELECT state, worker_pid, kind FROM jobs WHERE id = ?");
     q.bind(1, *n);
     if (!q.executeStep()) return ErrorReply(404, "not_found", "no job with this id", "id");
     const std::string state = Str(q, 0);
     pid = q.getColumn(1).isNull() ? 0 : q.getColumn(1).getInt();
+    // A launched job (mpirun ...) cancels cooperatively: its rank 0 sees
+    // the flag at the next solver iteration and writes its best point.
+    if (!options_.launcher.empty() && LaunchedKind(Str(q, 2))) pid = 0;
     q.reset();
     if (IsFinished(state)) return ErrorReply(409, "finished", "the job is " + state, "id");
     if (state == "queued") {
@@ -1122,6 +1217,8 @@ Reply Service::CancelJob(const Caller& c, const std::string& id) {
   AuditLog(c, "job.cancel", id);
   return GetJob(id);
 }
+
+bool LaunchedKind(const std::string& kind) { return kind == "identify" || kind == "fleet"; }
 
 bool Service::CancelRequested(int64_t job) {
   auto db = store_->Connect();

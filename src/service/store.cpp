@@ -83,10 +83,57 @@ CREATE TABLE audit(
   target TEXT NOT NULL,
   address TEXT NOT NULL);
 )sql",
+    // 2: fleet jobs (kind 'fleet', several units in units_json, no single
+    // unit). SQLite cannot alter a CHECK: the table is rebuilt the
+    // documented 12-step way (https://sqlite.org/lang_altertable.html),
+    // foreign keys off meanwhile and checked before COMMIT (Store::Open).
+    R"sql(
+CREATE TABLE jobs_v2(
+  id INTEGER PRIMARY KEY AUTOINCREMENT,
+  kind TEXT NOT NULL CHECK(kind IN ('identify','replay','report','allan','calibrate-static','fleet')),
+  state TEXT NOT NULL CHECK(state IN ('queued','running','succeeded','failed','cancelled')),
+  unit TEXT REFERENCES units(serial) CHECK((kind = 'fleet') = (unit IS NULL)),
+  units_json TEXT NOT NULL DEFAULT '[]',
+  drives_json TEXT NOT NULL,
+  holdout_json TEXT NOT NULL,
+  options_json TEXT NOT NULL,
+  config_json TEXT NOT NULL,
+  config_version INTEGER NOT NULL,
+  priority INTEGER NOT NULL DEFAULT 0,
+  attempts INTEGER NOT NULL DEFAULT 0,
+  max_attempts INTEGER NOT NULL,
+  created_utc TEXT NOT NULL,
+  started_utc TEXT,
+  finished_utc TEXT,
+  duration_s REAL,
+  progress_json TEXT NOT NULL DEFAULT '{}',
+  error TEXT NOT NULL DEFAULT '',
+  artifacts_json TEXT NOT NULL DEFAULT '{}',
+  calibration_version INTEGER,
+  worker_pid INTEGER,
+  cancel_requested INTEGER NOT NULL DEFAULT 0,
+  idempotency_key TEXT UNIQUE,
+  request_sha256 TEXT NOT NULL,
+  submitted_by TEXT NOT NULL,
+  imu_samples_replayed INTEGER NOT NULL DEFAULT 0);
+INSERT INTO jobs_v2(id, kind, state, unit, drives_json, holdout_json, options_json, config_json, config_version,
+  priority, attempts, max_attempts, created_utc, started_utc, finished_utc, duration_s, progress_json, error,
+  artifacts_json, calibration_version, worker_pid, cancel_requested, idempotency_key, request_sha256, submitted_by,
+  imu_samples_replayed)
+SELECT id, kind, state, unit, drives_json, holdout_json, options_json, config_json, config_version,
+  priority, attempts, max_attempts, created_utc, started_utc, finished_utc, duration_s, progress_json, error,
+  artifacts_json, calibration_version, worker_pid, cancel_requested, idempotency_key, request_sha256, submitted_by,
+  imu_samples_replayed FROM jobs;
+DROP TABLE jobs;
+ALTER TABLE jobs_v2 RENAME TO jobs;
+CREATE INDEX jobs_queue ON jobs(state, priority DESC, id);
+)sql",
 };
 static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) == kSchemaVersion);
 
 }  // namespace
+
+const char* MigrationSql(int k) { return k >= 0 && k < kSchemaVersion ? kMigrations[k] : ""; }
 
 Store::Lease::~Lease() {
   if (!db_ || !store_) return;
@@ -108,6 +155,19 @@ std::unique_ptr<Store> Store::Open(const std::string& path, std::string* error) 
   s->path_ = path;
   try {
     Lease db(s.get(), s->NewConnection());
+    // A migration may rebuild a table that others reference: foreign keys
+    // are off for it (the pragma is a no-op inside a transaction, so it is
+    // set before) and checked as a whole before the COMMIT.
+    db->exec("PRAGMA foreign_keys=OFF");
+    struct FkOn {
+      Lease& db;
+      ~FkOn() {
+        try {
+          db->exec("PRAGMA foreign_keys=ON");
+        } catch (...) {  // the connection is then unusable and reported by its next use
+        }
+      }
+    } fk_on{db};
     WriteTransaction tx(db);
     const int have = db->execAndGet("PRAGMA user_version").getInt();
     if (have > kSchemaVersion) {
@@ -118,6 +178,13 @@ std::unique_ptr<Store> Store::Open(const std::string& path, std::string* error) 
     for (int v = have; v < kSchemaVersion; ++v) {
       db->exec(kMigrations[v]);
       db->exec("PRAGMA user_version=" + std::to_string(v + 1));
+    }
+    {
+      SQLite::Statement fk(*db, "PRAGMA foreign_key_check");
+      if (fk.executeStep()) {
+        *error = path + ": migration left a dangling reference in table " + fk.getColumn(0).getString();
+        return nullptr;
+      }
     }
     tx.Commit();
   } catch (const std::exception& e) {

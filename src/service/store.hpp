@@ -11,6 +11,9 @@
 
 namespace sinsid::service {
 
+/// The SQL of migration k (user_version k -> k + 1), for the migration tests.
+const char* MigrationSql(int k);
+
 class Store {
  public:
   /// Opens the database, creating it and applying the migrations up to

@@ -8,6 +8,7 @@
 // sees the worker gone and queues the job again or fails it.
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <csignal>
@@ -24,6 +25,7 @@
 #include "sinsid/replay/preset.hpp"
 #include "sinsid/replay/replay.hpp"
 #include "sinsid/service/service.hpp"
+#include "sinsid/solvers/fleet.hpp"
 #include "sinsid/solvers/identify_io.hpp"
 #include "sinsid/solvers/identify_job.hpp"
 #include "store.hpp"
@@ -41,15 +43,15 @@ extern "C" void OnTerm(int) { g_stop.store(true); }
 
 struct JobRow {
   std::string kind, state, unit, options, config;
-  json drives, holdout;
+  json drives, holdout, units;
   int64_t attempts = 0;
 };
 
 bool LoadJob(Service& svc, int64_t id, JobRow* row) {
   auto db = svc.store().Connect();
   SQLite::Statement q(*db,
-                      "SELECT kind, state, unit, drives_json, holdout_json, options_json, config_json, attempts FROM "
-                      "jobs WHERE id = ?");
+                      "SELECT kind, state, unit, drives_json, holdout_json, options_json, config_json, attempts, units_json "
+                      "FROM jobs WHERE id = ?");
   q.bind(1, id);
   if (!q.executeStep()) return false;
   row->kind = q.getColumn(0).getString();
@@ -60,6 +62,7 @@ bool LoadJob(Service& svc, int64_t id, JobRow* row) {
   row->options = q.getColumn(5).getString();
   row->config = q.getColumn(6).getString();
   row->attempts = q.getColumn(7).getInt64();
+  row->units = json::parse(q.getColumn(8).getString());
   return true;
 }
 
@@ -110,12 +113,52 @@ json ProposalParameters(SQLite::Database& db, const std::string& unit, const jso
   return out;
 }
 
+/// Inserts the proposed version of `unit` from a finished identification
+/// (its qa.json and calibration.json); returns the version.
+int64_t InsertProposal(SQLite::Database& db, const ServiceOptions& options, const std::string& unit, int64_t job,
+                       const json& qa, const std::string& calibration_text) {
+  int64_t version = 1;
+  {
+    SQLite::Statement q(db, "SELECT COALESCE(MAX(version), 0) + 1 FROM calibrations WHERE unit = ?");
+    q.bind(1, unit);
+    q.executeStep();
+    version = q.getColumn(0).getInt64();
+  }
+  SQLite::Statement ins(db,
+                        "INSERT INTO calibrations(unit, version, state, job_id, created_utc, qa_json, parameters_json, "
+                        "config_json) VALUES(?, ?, 'proposed', ?, ?, ?, ?, ?)");
+  ins.bind(1, unit);
+  ins.bind(2, version);
+  ins.bind(3, job);
+  ins.bind(4, NowUtc());
+  ins.bind(5, QaVerdict(qa, options.qa_holdout_tolerance).dump());
+  ins.bind(6, ProposalParameters(db, unit, qa).dump());
+  ins.bind(7, calibration_text);
+  ins.exec();
+  return version;
+}
+
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
 }  // namespace
 
-int RunWorker(const ServiceOptions& options, int64_t id) {
+std::atomic<bool>& WorkerStopFlag() { return g_stop; }
+
+int RunWorker(const ServiceOptions& options, int64_t id) { return RunWorker(options, id, nullptr); }
+
+int RunWorker(const ServiceOptions& options, int64_t id, const WorkerDistribution* dist) {
   const auto t0 = std::chrono::steady_clock::now();
   auto wall = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
-  std::signal(SIGTERM, OnTerm);
+  // SIGTERM stops the solver; the MPI layer may have installed its own
+  // handler (which also stops waiting for a failed rank): keep that one.
+  {
+    struct sigaction old{};
+    sigaction(SIGTERM, nullptr, &old);
+    if (old.sa_handler == SIG_DFL) std::signal(SIGTERM, OnTerm);
+  }
   std::string err;
   auto svc = Service::Open(options, &err);
   if (!svc) {
@@ -197,7 +240,12 @@ int RunWorker(const ServiceOptions& options, int64_t id) {
       if (svc->CancelRequested(id)) g_stop.store(true);
     };
     hooks.note = [](const std::string& n) { std::fprintf(stderr, "%s\n", n.c_str()); };
+    if (dist) {
+      dist->announce({{"identify", req}});
+      dist->set_hooks(&hooks, r->threads);
+    }
     auto res = solvers::RunIdentifyJob(*r, hooks);
+    if (dist) dist->end_identification();
     if (!res) {
       FinishFailed(*svc, id, res.error().ToString(), wall());
       return res.error().ExitStatus();
@@ -210,6 +258,89 @@ int RunWorker(const ServiceOptions& options, int64_t id) {
     }
     samples_replayed = per_eval * res->result.evaluations;
     std::ifstream in(work / "out" / "qa.json");
+    qa = json::parse(in, nullptr, false);
+  } else if (job.kind == "fleet") {
+    // `sinsid fleet identify MANIFEST -o OUT` on the service's registry: the
+    // manifest is written here (each unit's drives as artifact paths, its
+    // calibration at submission beside it), then the library's batch loop.
+    json units = json::array();
+    fs::create_directories(work / "configs", ec);
+    for (const auto& u : job.units) {
+      const std::string serial = u["unit"];
+      const std::string cfg = (work / "configs" / (serial + ".json")).string();
+      if (Status s = core::WriteFileAtomic(cfg, u.value("config", std::string())); !s) {
+        FinishFailed(*svc, id, s.error().ToString(), wall());
+        return 1;
+      }
+      json mu = {{"name", serial}, {"drives", paths(u["drives"])}, {"config", cfg}};
+      if (!u["holdout"].empty()) mu["holdout"] = paths(u["holdout"]);
+      units.push_back(mu);
+    }
+    json mopts = opts;
+    mopts.erase("report");
+    mopts.erase("ranks-per-unit");  // how the batch is spread, not an identify option
+    const int ranks_per_unit = opts.value("ranks-per-unit", 0);
+    const std::string manifest_path = (work / "fleet-manifest.json").string();
+    const std::string out = (work / "out").string();
+    if (Status s = core::WriteFileAtomic(manifest_path, json{{"schema_version", 1}, {"options", mopts}, {"units", units}}.dump(2) + "\n");
+        !s) {
+      FinishFailed(*svc, id, s.error().ToString(), wall());
+      return 1;
+    }
+    auto m = solvers::ReadFleetManifest(manifest_path, out);
+    if (!m) {
+      FinishFailed(*svc, id, m.error().ToString(), wall());
+      return 2;
+    }
+    if (dist) {
+      dist->announce({{"fleet", manifest_path}, {"output", out}, {"ranks_per_unit", ranks_per_unit}, {"report", want_report}});
+    }
+    solvers::FleetBatchHooks fh;
+    fh.tool_version = options.tool_version;
+    fh.git_hash = options.git_hash;
+    fh.now_utc = [] { return NowUtc(); };
+    fh.stop = &g_stop;
+    fh.report = want_report;
+    fh.note = [](const std::string& unit, const std::string& n) { std::fprintf(stderr, "%s: %s\n", unit.c_str(), n.c_str()); };
+    size_t units_done = 0;
+    auto last = std::chrono::steady_clock::now() - std::chrono::seconds(1);
+    fh.progress = [&](const std::string& unit, const std::string& stage, const solvers::TraceEntry& t) {
+      const auto now = std::chrono::steady_clock::now();
+      if (now - last < std::chrono::milliseconds(200)) return;
+      last = now;
+      svc->SetProgress(id, {{"stage", unit + ": " + stage},
+                            {"unit", unit},
+                            {"units_done", units_done},
+                            {"units", job.units.size()},
+                            {"iteration", t.iteration},
+                            {"objective", std::isfinite(t.objective) ? json(t.objective) : json(nullptr)},
+                            {"evaluations", t.evaluations},
+                            {"elapsed_s", wall()},
+                            {"eta_s", nullptr}});
+      if (svc->CancelRequested(id)) g_stop.store(true);
+    };
+    fh.unit_done = [&](size_t n, size_t of, const std::string& unit, const std::string& what, double s) {
+      ++units_done;
+      std::fprintf(stderr, "fleet: [%zu/%zu] %s: %s (%.1f s)\n", n, of, unit.c_str(), what.c_str(), s);
+      svc->SetProgress(id, {{"stage", unit + ": " + what}, {"unit", unit}, {"units_done", units_done},
+                            {"units", job.units.size()}, {"elapsed_s", wall()}, {"eta_s", nullptr}});
+    };
+    // Rank groups (a launched job): rank 0 only dispatches, so the cancel
+    // flag is polled here; the running units finish, no new one starts.
+    auto last_poll = std::chrono::steady_clock::now();
+    fh.poll = [&] {
+      const auto now = std::chrono::steady_clock::now();
+      if (now - last_poll < std::chrono::milliseconds(500)) return;
+      last_poll = now;
+      if (svc->CancelRequested(id)) g_stop.store(true);
+    };
+    auto res = dist ? dist->run_fleet(*m, out, fh, ranks_per_unit) : solvers::RunFleetBatch(*m, out, false, fh);
+    if (!res) {
+      FinishFailed(*svc, id, res.error().ToString(), wall());
+      return res.error().ExitStatus();
+    }
+    interrupted = res->interrupted;
+    std::ifstream in(fs::path(out) / "fleet-summary.json");
     qa = json::parse(in, nullptr, false);
   } else if (job.kind == "allan") {
     // `sinsid allan DRIVE.sdrv... -o OUT`: the same library call.
@@ -348,7 +479,7 @@ int RunWorker(const ServiceOptions& options, int64_t id) {
     samples_replayed = static_cast<int64_t>(d->imu.records.size());
     report_drive = std::move(*d);
   }
-  if (want_report) {
+  if (want_report && job.kind != "fleet") {
     // As `--report` of the CLI commands: DIR/report.html of the outputs.
     report::ReportOptions ropt = solvers::RunReportOptions(options.tool_version);
     if (report_drive) ropt.drive = &*report_drive;
@@ -359,45 +490,69 @@ int RunWorker(const ServiceOptions& options, int64_t id) {
       return 1;
     }
   }
-  for (const auto& e : fs::directory_iterator(work / "out")) {
-    if (!e.is_regular_file()) continue;
-    const std::string sha = svc->PutArtifactFile(e.path().string(), &err);
+  // A fleet's unit files before they move (their proposals are made from them).
+  std::map<std::string, std::pair<json, std::string>> fleet_results;  // unit -> (qa, calibration text)
+  json fleet_units = job.units;
+  if (job.kind == "fleet") {
+    for (auto& u : fleet_units) {
+      u.erase("config");
+      const fs::path ud = work / "out" / "units" / u["unit"].get<std::string>();
+      json st = json::parse(ReadText((ud / "unit-status.json").string()), nullptr, false);
+      u["status"] = st.is_object() ? st.value("status", "not run") : "not run";
+      if (st.is_object() && st.contains("error")) u["error"] = st["error"];
+      if (u["status"] == "ok") {
+        fleet_results[u["unit"]] = {json::parse(ReadText((ud / "qa.json").string()), nullptr, false),
+                                    ReadText((ud / "calibration.json").string())};
+      }
+    }
+  }
+  std::vector<fs::path> files;  // listed first: storing moves them
+  for (const auto& e : fs::recursive_directory_iterator(work / "out")) {
+    if (e.is_regular_file()) files.push_back(e.path());
+  }
+  std::sort(files.begin(), files.end());
+  for (const auto& f : files) {
+    const std::string name = fs::relative(f, work / "out").generic_string();
+    const std::string sha = svc->PutArtifactFile(f.string(), &err);
     if (sha.empty()) {
-      FinishFailed(*svc, id, "storing " + e.path().filename().string() + ": " + err, wall());
+      FinishFailed(*svc, id, "storing " + name + ": " + err, wall());
       return 1;
     }
-    artifacts[e.path().filename().string()] = sha;
+    artifacts[name] = sha;
   }
-  const bool cancelled = g_stop.load() || svc->CancelRequested(id);
+  // A rank of a launched job that died or stopped answering: the outputs
+  // (best point so far) are kept as artifacts, the job failed, no proposal.
+  // (The MPI layer stops the solver through the same flag as a cancel.)
+  const std::string rank_failure = dist && dist->failure ? dist->failure() : std::string();
+  const bool cancelled = svc->CancelRequested(id) || (g_stop.load() && rank_failure.empty());
   auto db = svc->store().Connect();
   WriteTransaction tx(db);
   json calibration_version = nullptr;
-  if (job.kind == "identify" && !cancelled && !interrupted && qa.is_object()) {
-    int64_t version = 1;
-    {
-      SQLite::Statement q(*db, "SELECT COALESCE(MAX(version), 0) + 1 FROM calibrations WHERE unit = ?");
-      q.bind(1, job.unit);
-      q.executeStep();
-      version = q.getColumn(0).getInt64();
-    }
-    std::string cal_text;
-    {
-      std::ifstream in(svc->ArtifactPath(artifacts["calibration.json"]));
-      cal_text.assign(std::istreambuf_iterator<char>(in), {});
-    }
-    SQLite::Statement ins(*db,
-                          "INSERT INTO calibrations(unit, version, state, job_id, created_utc, qa_json, parameters_json, "
-                          "config_json) VALUES(?, ?, 'proposed', ?, ?, ?, ?, ?)");
-    ins.bind(1, job.unit);
-    ins.bind(2, version);
-    ins.bind(3, id);
-    ins.bind(4, NowUtc());
-    ins.bind(5, QaVerdict(qa, options.qa_holdout_tolerance).dump());
-    ins.bind(6, ProposalParameters(*db, job.unit, qa).dump());
-    ins.bind(7, cal_text);
-    ins.exec();
-    calibration_version = version;
+  const bool proposing = !cancelled && !interrupted && rank_failure.empty();
+  if (job.kind == "identify" && proposing && qa.is_object()) {
+    calibration_version = InsertProposal(*db, options, job.unit, id, qa, ReadText(svc->ArtifactPath(artifacts["calibration.json"])));
   }
+  std::string fleet_error;
+  if (job.kind == "fleet") {
+    // One proposal per unit that finished; a failed unit is listed with its reason.
+    int ok = 0;
+    for (auto& u : fleet_units) {
+      const std::string serial = u["unit"];
+      auto it = fleet_results.find(serial);
+      if (proposing && it != fleet_results.end() && it->second.first.is_object()) {
+        u["calibration_version"] = InsertProposal(*db, options, serial, id, it->second.first, it->second.second);
+        ++ok;
+      } else if (u["status"] != "ok") {
+        fleet_error += (fleet_error.empty() ? "" : "; ") + serial + ": " + u.value("error", u["status"].get<std::string>());
+      }
+    }
+    if (ok == 0 && proposing) fleet_error = "no unit finished: " + fleet_error;
+    SQLite::Statement uu(*db, "UPDATE jobs SET units_json = ? WHERE id = ?");
+    uu.bind(1, fleet_units.dump());
+    uu.bind(2, id);
+    uu.exec();
+  }
+  const bool fleet_failed = job.kind == "fleet" && proposing && fleet_error.rfind("no unit finished", 0) == 0;
   json arts = json::object();
   for (const auto& [k, v] : artifacts) arts[k] = v;
   SQLite::Statement u(*db,
@@ -405,7 +560,7 @@ int RunWorker(const ServiceOptions& options, int64_t id) {
                       "calibration_version = ?, imu_samples_replayed = ?, worker_pid = NULL, "
                       "error = COALESCE(NULLIF(?, ''), error) "
                       "WHERE id = ? AND state = 'running'");
-  u.bind(1, cancelled ? "cancelled" : "succeeded");
+  u.bind(1, cancelled ? "cancelled" : (!rank_failure.empty() || fleet_failed) ? "failed" : "succeeded");
   u.bind(2, NowUtc());
   u.bind(3, wall());
   u.bind(4, arts.dump());
@@ -415,7 +570,9 @@ int RunWorker(const ServiceOptions& options, int64_t id) {
     u.bind(5, calibration_version.get<int64_t>());
   }
   u.bind(6, samples_replayed);
-  u.bind(7, cancelled ? std::string("cancelled; the outputs hold the best point so far") : std::string());
+  u.bind(7, cancelled                ? std::string("cancelled; the outputs hold the best point so far")
+           : !rank_failure.empty() ? rank_failure + "; the outputs hold the best point so far"
+                                   : fleet_error);
   u.bind(8, id);
   u.exec();
   tx.Commit();

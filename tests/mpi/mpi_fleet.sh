@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The fleet batch under mpirun -n 3 gives the units of the plain batch,
-# bit-identically, and the same summary.
+# bit-identically, and the same summary, in each way of spreading it:
+# auto (rank 0 dispatches units to 2 groups of 1 rank), --ranks-per-unit 2
+# (one group of 2 fed by rank 0) and --ranks-per-unit 3 (every rank on each unit).
 set -euo pipefail
 sinsid=$1 src=$2 work=$3 mpirun=$4
 rm -rf "$work" && mkdir -p "$work"
@@ -18,16 +20,26 @@ cat > "$work/fleet.json" <<'JSON'
 JSON
 set +e
 "$sinsid" fleet identify "$work/fleet.json" -o "$work/plain" --no-report -q 2>/dev/null; rc1=$?
-"$mpirun" -n 3 "$sinsid" fleet identify "$work/fleet.json" -o "$work/mpi" --no-report -q 2>"$work/mpi.err"; rc2=$?
+"$mpirun" -n 3 "$sinsid" fleet identify "$work/fleet.json" -o "$work/mpi" --no-report 2>"$work/mpi.err"; rc2=$?
+"$mpirun" -n 3 "$sinsid" fleet identify "$work/fleet.json" -o "$work/mpi2" --no-report --ranks-per-unit 2 2>"$work/mpi2.err"; rc3=$?
+"$mpirun" -n 3 "$sinsid" fleet identify "$work/fleet.json" -o "$work/mpi3" --no-report --ranks-per-unit 3 2>"$work/mpi3.err"; rc4=$?
 set -e
-[ "$rc1" -eq 1 ] && [ "$rc2" -eq 1 ] || { echo "exit codes $rc1 $rc2"; cat "$work/mpi.err"; exit 1; }
-for u in imu-a imu-b; do same_outputs "$work/plain/units/$u" "$work/mpi/units/$u"; done
+[ "$rc1" -eq 1 ] && [ "$rc2" -eq 1 ] && [ "$rc3" -eq 1 ] && [ "$rc4" -eq 1 ] || {
+  echo "exit codes $rc1 $rc2 $rc3 $rc4"; cat "$work"/mpi*.err; exit 1; }
+grep -q "rank 0 dispatches; 2 groups of 1 rank" "$work/mpi.err" || { cat "$work/mpi.err"; exit 1; }
+grep -q "rank 0 dispatches; 1 groups of 2 rank" "$work/mpi2.err" || { cat "$work/mpi2.err"; exit 1; }
+grep -q "3 ranks on each unit" "$work/mpi3.err" || { cat "$work/mpi3.err"; exit 1; }
+for d in mpi mpi2 mpi3; do
+  for u in imu-a imu-b; do same_outputs "$work/plain/units/$u" "$work/$d/units/$u"; done
+done
 python3 - "$work" <<'PY'
 import json, sys
 w = sys.argv[1]
-a, b = (json.load(open(f"{w}/{d}/fleet-summary.json")) for d in ("plain", "mpi"))
-for s in (a, b):
-    for u in s["units"]: u.pop("wall_s", None)
-assert a == b
+a = json.load(open(f"{w}/plain/fleet-summary.json"))
+for d in ("mpi", "mpi2", "mpi3"):
+    b = json.load(open(f"{w}/{d}/fleet-summary.json"))
+    for s in (a, b):
+        for u in s["units"]: u.pop("wall_s", None)
+    assert a == b, d
 PY
 echo "mpi_fleet: ok"

@@ -23,3 +23,13 @@ foreach(t postflight auth_matrix bad_input durability concurrency openapi report
   # small machine.
   set_tests_properties(service_${t} PROPERTIES LABELS service TIMEOUT 300 RESOURCE_LOCK sinsid_service)
 endforeach()
+# `sinsid serve --launcher 'mpirun ...'` (label mpi too: CI's ASan pass
+# excludes both): needs the MPI layer and mpirun; run as root in CI, so the
+# environment of tests/mpi.
+if(SINSID_MPI AND MPIEXEC_EXECUTABLE)
+  add_test(NAME service_launcher
+           COMMAND ${SINSID_PYTHON3_SERVICE} ${CMAKE_CURRENT_SOURCE_DIR}/test_launcher.py
+                   $<TARGET_FILE:sinsid> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test_scratch/service_launcher)
+  set_tests_properties(service_launcher PROPERTIES LABELS "service;mpi" TIMEOUT 400 RESOURCE_LOCK sinsid_service
+                       ENVIRONMENT "SINSID_TEST_MPIRUN=${MPIEXEC_EXECUTABLE};OMPI_ALLOW_RUN_AS_ROOT=1;OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1;OMPI_MCA_btl=self,vader;OMPI_MCA_rmaps_base_oversubscribe=1;OMPI_MCA_hwloc_base_binding_policy=none")
+endif()

@@ -166,9 +166,10 @@ class ResponseLog:
 class Server:
     """One `sinsid serve` process on a data folder (restartable on the same one)."""
 
-    def __init__(self, data_dir, args=(), log=None):
+    def __init__(self, data_dir, args=(), log=None, env=None):
         self.data = data_dir
         self.args = list(args)
+        self.env = None if env is None else dict(os.environ, **env)
         self.proc = None
         self.url = None
         self.pid = None
@@ -189,7 +190,7 @@ class Server:
         out.write("\n=== start %d: %s\n" % (self.starts, " ".join(self.command())))
         out.flush()
         self.proc = subprocess.Popen(self.command(), stdout=out, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL, start_new_session=True)
+                                     stdin=subprocess.DEVNULL, start_new_session=True, env=self.env)
         out.close()
         with _groups_lock:
             _groups.add(self.proc.pid)

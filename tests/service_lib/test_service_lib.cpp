@@ -13,6 +13,7 @@
 #include "sinsid/io/drive_file.hpp"
 #include "sinsid/noise/allan_job.hpp"
 #include "sinsid/noise/static_calibration_job.hpp"
+#include "sinsid/solvers/fleet.hpp"
 #include "sinsid/solvers/identify_job.hpp"
 #include "sinsid/service/service.hpp"
 #include "../src/service/store.hpp"
@@ -36,9 +37,9 @@ class ServiceLib : public ::testing::Test {
     admin_ = {"t", Role::kAdmin, "test"};
   }
   /// A unit with one short simulated drive; returns the drive id.
-  std::string UnitWithDrive(const std::string& serial) {
+  std::string UnitWithDrive(const std::string& serial, int seed = 7) {
     EXPECT_EQ(svc_->CreateUnit(admin_, {{"serial", serial}, {"model", "m"}, {"factory_calibration", json::object()}}).status, 201);
-    auto sim = test::Simulate(test::ShortScenarioJson(7, 1, 50.0));
+    auto sim = test::Simulate(test::ShortScenarioJson(seed, 1, 50.0));
     const std::string tmp = (fs::path(svc_->TempDir()) / ("d-" + serial)).string();
     EXPECT_TRUE(io::WriteDriveFile(sim.drive, tmp, true).ok());
     Reply r = svc_->AddDriveFile(admin_, tmp, serial, "car", "2026-12-01", "a,b", "d.sdrv");
@@ -293,6 +294,118 @@ TEST_F(ServiceLib, WorkerJobsAreTheLibraryCallsByteForByte) {
     job = svc_->GetJob(std::to_string(sub.body["id"].get<int64_t>())).body;
     EXPECT_NE(job["error"].get<std::string>().find("npm"), std::string::npos) << job.dump();
   }
+}
+
+TEST_F(ServiceLib, FleetJobIsTheFleetBatchByteForByteAndProposesPerUnit) {
+  const std::string d1 = UnitWithDrive("U1");
+  const std::string d2 = UnitWithDrive("U2", 8);
+  ASSERT_EQ(svc_->CreateUnit(admin_, {{"serial", "U3"}, {"model", "m"}, {"factory_calibration", json::object()}}).status, 201);
+  const json opts = {{"params", "gnss.all.sigma_scale,gyro.z.scale_factor_ppm"}, {"max-evals", 12},
+                     {"max-iterations", 3}, {"max-rounds", 1}};
+  // Submission checks: units are listed with their own drives; no single unit.
+  const json units = json::array({{{"unit", "U1"}, {"drives", {d1}}}, {{"unit", "U2"}, {"drives", {d2}}}});
+  EXPECT_EQ(svc_->SubmitJob(admin_, {{"kind", "fleet"}, {"unit", "U1"}, {"units", units}}).body["error"]["field"], "unit");
+  EXPECT_EQ(svc_->SubmitJob(admin_, {{"kind", "fleet"}}).body["error"]["field"], "units");
+  EXPECT_EQ(svc_->SubmitJob(admin_, {{"kind", "fleet"}, {"units", {{{"unit", "U1"}, {"drives", {d2}}}}}}).body["error"]["field"],
+            "units[0].drives[0]");  // U2's drive
+  EXPECT_EQ(svc_->SubmitJob(admin_, {{"kind", "fleet"}, {"units", {{{"unit", "U3"}, {"drives", json::array()}}}}}).body["error"]["field"],
+            "units[0].drives");
+  EXPECT_EQ(svc_->SubmitJob(admin_, {{"kind", "fleet"}, {"units", units}, {"options", {{"outage", {"1:2"}}}}}).body["error"]["field"],
+            "options.outage");
+  EXPECT_EQ(svc_->SubmitJob(admin_, {{"kind", "identify"}, {"units", units}}).body["error"]["field"], "units");
+  Reply sub = svc_->SubmitJob(admin_, {{"kind", "fleet"}, {"units", units}, {"options", opts}});
+  ASSERT_EQ(sub.status, 201) << sub.body.dump();
+  const int64_t id = sub.body["id"];
+  EXPECT_TRUE(sub.body["unit"].is_null());
+  ASSERT_EQ(sub.body["units"].size(), 2u);
+  EXPECT_EQ(sub.body["units"][0]["config_version"], 0);
+  EXPECT_EQ(svc_->ListJobs("", "U2", "fleet").body["jobs"].size(), 1u);  // listed under each of its units
+  EXPECT_EQ(svc_->ListJobs("", "U3", "").body["jobs"].size(), 0u);
+  ASSERT_EQ(svc_->ClaimNextJob(), id);
+  ASSERT_EQ(RunWorker(opt_, id), 0);
+  json job = svc_->GetJob(std::to_string(id)).body;
+  ASSERT_EQ(job["state"], "succeeded") << job.dump();
+  for (const auto& u : job["units"]) {
+    EXPECT_EQ(u["status"], "ok") << u.dump();
+    EXPECT_EQ(u["calibration_version"], 1) << u.dump();
+  }
+  // The same batch through the library with a manifest of the same files.
+  json mu = json::array();
+  for (const auto& [serial, d] : {std::pair{"U1", d1}, std::pair{"U2", d2}}) {
+    const std::string cfg = (dir_ / (std::string(serial) + ".json")).string();
+    ASSERT_TRUE(core::WriteFileAtomic(cfg, "{}").ok());
+    mu.push_back({{"name", serial}, {"drives", {svc_->ArtifactPath(d)}}, {"config", cfg}});
+  }
+  const std::string mp = (dir_ / "manifest.json").string();
+  ASSERT_TRUE(core::WriteFileAtomic(mp, json{{"schema_version", 1}, {"options", opts}, {"units", mu}}.dump()).ok());
+  const std::string out = (dir_ / "fleet").string();
+  auto m = solvers::ReadFleetManifest(mp, out);
+  ASSERT_TRUE(m.ok()) << m.error().ToString();
+  solvers::FleetBatchHooks h;
+  h.report = false;
+  auto res = solvers::RunFleetBatch(*m, out, false, h);
+  ASSERT_TRUE(res.ok()) << res.error().ToString();
+  EXPECT_EQ(res->ran, 2);
+  EXPECT_EQ(res->failed, 0);
+  for (const char* serial : {"U1", "U2"}) {
+    for (const char* f : {"calibration.json", "trace.csv"}) {
+      const std::string name = std::string("units/") + serial + "/" + f;
+      ASSERT_TRUE(job["artifacts"].contains(name)) << name << " " << job["artifacts"].dump();
+      EXPECT_EQ(ReadFile(svc_->ArtifactPath(job["artifacts"][name])), ReadFile((fs::path(out) / "units" / serial / f).string()))
+          << name;
+    }
+    json cal = svc_->GetCalibration(serial, "1").body;
+    EXPECT_EQ(cal["state"], "proposed");
+    EXPECT_EQ(cal["job_id"], id);
+    EXPECT_EQ(cal["config"].dump(), json::parse(ReadFile((fs::path(out) / "units" / serial / "calibration.json").string())).dump());
+  }
+  EXPECT_TRUE(job["artifacts"].contains("fleet-summary.json"));
+  EXPECT_TRUE(job["artifacts"].contains("index.html"));
+  // A report job of a fleet job is refused (its reports are its artifacts).
+  EXPECT_EQ(svc_->SubmitJob(admin_, {{"kind", "report"}, {"unit", "U1"}, {"options", {{"job", id}}}}).status, 400);
+}
+
+TEST_F(ServiceLib, SchemaVersion1MigratesKeepingJobsAndCalibrations) {
+  svc_.reset();
+  fs::remove_all(dir_);
+  fs::create_directories(dir_);
+  {
+    // A version-1 database, as the first release wrote it.
+    SQLite::Database db((dir_ / "sinsid.db").string(), SQLite::OPEN_READWRITE | SQLite::OPEN_CREATE);
+    db.exec("PRAGMA foreign_keys=ON");
+    db.exec(MigrationSql(0));
+    db.exec("PRAGMA user_version=1");
+    db.exec("INSERT INTO units VALUES('U1', 'm', '2026-12-01T00:00:00.000Z')");
+    db.exec("INSERT INTO jobs(kind, state, unit, drives_json, holdout_json, options_json, config_json, config_version, "
+            "max_attempts, created_utc, request_sha256, submitted_by, calibration_version) VALUES('identify', 'succeeded', "
+            "'U1', '[]', '[]', '{}', '{}', 0, 3, '2026-12-01T00:00:00.000Z', 'x', 't', 1)");
+    db.exec("INSERT INTO calibrations(unit, version, state, job_id, created_utc, config_json) "
+            "VALUES('U1', 0, 'factory', NULL, 'c', '{}'), ('U1', 1, 'proposed', 1, 'c', '{}')");
+  }
+  std::string err;
+  svc_ = Service::Open(opt_, &err);
+  ASSERT_TRUE(svc_) << err;
+  json job = svc_->GetJob("1").body;
+  EXPECT_EQ(job["state"], "succeeded") << job.dump();
+  EXPECT_EQ(job["unit"], "U1");
+  EXPECT_EQ(job["units"], json::array());
+  EXPECT_EQ(svc_->GetCalibration("U1", "1").body["job_id"], 1);
+  auto db = svc_->store().Connect();
+  EXPECT_EQ(db->execAndGet("PRAGMA user_version").getInt(), kSchemaVersion);
+  {
+    SQLite::Statement fk(*db, "PRAGMA foreign_key_check");
+    EXPECT_FALSE(fk.executeStep());  // no dangling reference
+  }
+  EXPECT_EQ(db->execAndGet("PRAGMA integrity_check").getString(), "ok");
+  // The rebuilt table keeps its constraints: a fleet job has no single unit.
+  EXPECT_THROW(db->exec("INSERT INTO jobs(kind, state, unit, drives_json, holdout_json, options_json, config_json, "
+                        "config_version, max_attempts, created_utc, request_sha256, submitted_by) VALUES('fleet', "
+                        "'queued', 'U1', '[]', '[]', '{}', '', 0, 3, 'c', 'y', 't')"),
+               SQLite::Exception);
+  EXPECT_THROW(db->exec("INSERT INTO jobs(kind, state, unit, drives_json, holdout_json, options_json, config_json, "
+                        "config_version, max_attempts, created_utc, request_sha256, submitted_by) VALUES('identify', "
+                        "'queued', 'NOPE', '[]', '[]', '{}', '', 0, 3, 'c', 'z', 't')"),
+               SQLite::Exception);
 }
 
 TEST_F(ServiceLib, CalibrateStaticReadsOnlyUnderTheImportRoot) {

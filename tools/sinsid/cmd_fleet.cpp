@@ -2,7 +2,6 @@
 // One identification per unit (largest first), restartable; under mpirun
 // every unit's replays are spread over all ranks (docs/fleet.md).
 #include <atomic>
-#include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <ctime>
@@ -10,7 +9,6 @@
 
 #include "commands.hpp"
 #include "mpi_cli.hpp"
-#include "report_cli.hpp"
 #include "sinsid/solvers/fleet.hpp"
 
 namespace sinsid::cli {
@@ -37,6 +35,7 @@ struct FleetArgs {
   std::string manifest, out;
   bool force = false, quiet = false, no_report = false;
   double mpi_timeout_s = 600.0;
+  int ranks_per_unit = 0;  ///< 0 = auto (MpiCli::FleetGroupSize)
 };
 
 int RunFleet(const FleetArgs& a) {
@@ -52,78 +51,44 @@ int RunFleet(const FleetArgs& a) {
     mpi.Forget();
     return mpi.worker() ? 0 : Fail(m.error());
   }
+  // The library's batch loop (the service's fleet job runs the same),
+  // spread over the ranks by MpiCli (every rank on each unit, or rank
+  // groups fed by rank 0).
+  solvers::FleetBatchHooks h;
+  h.tool_version = SINSID_VERSION;
+  h.now_utc = FleetUtcNow;
+  h.stop = &g_fleet_stop;
+  h.report = !a.no_report;
   if (mpi.worker()) {
-    for (int v; (v = mpi.ReceiveControl()) >= 0;) {
-      if (static_cast<size_t>(v) >= m->units.size()) continue;
-      solvers::IdentifyRequest q = m->units[static_cast<size_t>(v)].request;
-      q.force = true;  // as on rank 0
-      mpi.RunWorker(q);
-    }
+    mpi.ServeFleetBatch(*m, a.out, h, a.ranks_per_unit);
     return 0;
   }
-  // Rank 0 from here on; the others wait for a unit index or -1.
-  struct Done {
-    MpiCli* mpi;
-    ~Done() { mpi->SendControl(-1); }
-  } done{&mpi};
-  if (Status s = solvers::PrepareFleetDir(*m, a.out, a.force); !s) return Fail(s.error());
-  const auto order = solvers::FleetRunOrder(*m);
-  const auto t_batch = std::chrono::steady_clock::now();
-  int ran = 0, failed = 0, skipped = 0;
-  bool interrupted = false;
+  h.note = [&](const std::string& unit, const std::string& s) {
+    if (!a.quiet) std::fprintf(stderr, "fleet: %s: %s\n", unit.c_str(), s.c_str());
+  };
+  h.unit_done = [&](size_t n, size_t of, const std::string& unit, const std::string& what, double s) {
+    if (!a.quiet) std::fprintf(stderr, "fleet: [%zu/%zu] %s: %s (%.1f s)\n", n, of, unit.c_str(), what.c_str(), s);
+  };
   std::signal(SIGINT, OnFleetSigint);
-  for (size_t n = 0; n < order.size(); ++n) {
-    const solvers::FleetUnit& u = m->units[order[n]];
-    auto say = [&](const std::string& what, double s) {
-      if (!a.quiet) std::fprintf(stderr, "fleet: [%zu/%zu] %s: %s (%.1f s)\n", n + 1, order.size(), u.name.c_str(), what.c_str(), s);
-    };
-    if (!a.force && solvers::FleetUnitDone(a.out, u.name)) {
-      ++skipped;
-      say("done earlier, skipped", 0);
-      continue;
-    }
-    const auto t0 = std::chrono::steady_clock::now();
-    auto wall = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
-    std::string error = u.problem;
-    if (error.empty()) {
-      mpi.SendControl(static_cast<int>(order[n]));
-      solvers::IdentifyRequest q = u.request;
-      q.force = true;  // the unit folder belongs to this batch; the unit was not finished
-      solvers::IdentifyJobHooks h;
-      mpi.SetHooks(&h, q.threads);
-      h.tool_version = SINSID_VERSION;
-      h.started_utc = FleetUtcNow();
-      h.stop = &g_fleet_stop;
-      h.note = [&](const std::string& s) {
-        if (!a.quiet) std::fprintf(stderr, "fleet: %s: %s\n", u.name.c_str(), s.c_str());
-      };
-      auto job = solvers::RunIdentifyJob(q, h);
-      mpi.EndJob(true);
-      if (!job) {
-        error = job.error().ToString();
-      } else if (job->result.interrupted) {
-        interrupted = true;  // not marked done: a resume redoes it
-        say("interrupted (best point so far written, not marked done)", wall());
-        break;
-      } else if (!a.no_report) {
-        report::ReportOptions ropt = BaseReportOptions();
-        ropt.overwrite = true;
-        report::ReportInfo info;
-        const std::string ud = solvers::FleetUnitDir(a.out, u.name);
-        if (Status s = report::WriteReport(ud, RunReportPath(ud), ropt, &info); !s) error = "report: " + s.error().ToString();
+  if (mpi.active()) {
+    const int g = MpiCli::FleetGroupSize(mpi.size(), m->units.size(), a.ranks_per_unit);
+    if (!a.quiet) {
+      if (g >= mpi.size()) {
+        std::fprintf(stderr, "fleet: %d ranks on each unit\n", mpi.size());
+      } else {
+        std::fprintf(stderr, "fleet: rank 0 dispatches; %d groups of %d rank(s) run the units, largest first\n",
+                     (mpi.size() - 1 + g - 1) / g, g);
       }
     }
-    ++ran;
-    if (!error.empty()) ++failed;
-    if (Status s = solvers::WriteFleetUnitStatus(a.out, u.name, error.empty(), error, wall()); !s) return Fail(s.error());
-    if (Status s = solvers::WriteFleetSummary(*m, a.out); !s) return Fail(s.error());
-    say(error.empty() ? "ok" : "failed: " + error, wall());
   }
+  auto res = mpi.RunFleetBatch(*m, a.out, a.force, h, a.ranks_per_unit);
   std::signal(SIGINT, SIG_DFL);
-  if (Status s = solvers::WriteFleetSummary(*m, a.out); !s) return Fail(s.error());
-  const double batch_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_batch).count();
-  std::fprintf(stderr, "fleet: %zu units: %d run (%d failed), %d done earlier, %.1f s%s -> %s\n", order.size(), ran, failed,
-               skipped, batch_s, interrupted ? " (interrupted: resume with the same command)" : "", a.out.c_str());
+  if (!res) return Fail(res.error());
+  const size_t units = m->units.size();
+  const int ran = res->ran, failed = res->failed, skipped = res->skipped;
+  const bool interrupted = res->interrupted;
+  std::fprintf(stderr, "fleet: %zu units: %d run (%d failed), %d done earlier, %.1f s%s -> %s\n", units, ran, failed,
+               skipped, res->wall_s, interrupted ? " (interrupted: resume with the same command)" : "", a.out.c_str());
   const int code = interrupted ? 130 : failed > 0 ? 1 : 0;
   return mpi.Finish(code);
 }
@@ -142,6 +107,10 @@ void Register_fleet(CLI::App& app, CommandRegistry& reg) {
   sub->add_flag("--no-report", a->no_report, "no per-unit report.html");
   sub->add_option("--mpi-timeout", a->mpi_timeout_s, "under mpirun: seconds rank 0 waits for a rank's answer")
       ->capture_default_str();
+  sub->add_option("--ranks-per-unit", a->ranks_per_unit,
+                  "under mpirun: ranks per unit (default auto: all ranks on one unit, else rank 0 dispatches "
+                  "units to groups of ceil((K-1)/units) ranks)")
+      ->check(CLI::NonNegativeNumber);
   sub->add_flag("-q,--quiet", a->quiet, "no per-unit lines on stderr");
   sub->callback([&reg, a] { reg.action = [a]() -> int { return RunFleet(*a); }; });
 }

@@ -1,12 +1,14 @@
 // sinsid serve --data DIR [--listen HOST:PORT] [--workers N] [--import-root DIR] ...
 // sinsid serve token create|list|revoke --data DIR ...
 // sinsid serve routes            (every route the server registers)
-// sinsid serve worker --data DIR --job ID   (started by the server)
+// sinsid serve worker --data DIR --job ID   (started by the server; under
+//   --launcher 'mpirun ...' every rank runs it, rank 0 the job)
 // The service: docs/service.md.
 #include <iostream>
 #include <thread>
 
 #include "commands.hpp"
+#include "mpi_cli.hpp"
 #include "sinsid/service/server.hpp"
 
 #ifndef SINSID_GIT_HASH
@@ -14,6 +16,72 @@
 #endif
 
 namespace sinsid::cli {
+namespace {
+
+/// One job's worker process. Under an MPI launcher, rank 0 runs the job
+/// (service::RunWorker, the only rank that opens the database) and
+/// announces each identification; the other ranks rebuild it from the
+/// announcement and serve its replays (the same code as `mpirun sinsid
+/// identify` and `mpirun sinsid fleet identify`).
+int RunServiceWorker(const service::ServiceOptions& o, int64_t job) {
+  MpiCli mpi;
+  if (Status s = mpi.Start(o.mpi_timeout_s, &service::WorkerStopFlag()); !s) {
+    std::cerr << "sinsid worker: " << s.error().ToString() << "\n";
+    return 2;
+  }
+  if (mpi.worker()) {
+    for (;;) {
+      const std::string text = mpi.ReceiveText();
+      if (text.empty()) return 0;  // rank 0 is done with the job
+      const nlohmann::json a = nlohmann::json::parse(text, nullptr, false);
+      if (a.contains("identify")) {
+        auto q = solvers::IdentifyRequestFromJson(a["identify"], "job " + std::to_string(job));
+        if (q) {
+          mpi.RunWorker(*q);
+        } else {
+          mpi.DrainJob();  // rank 0 loaded the same request: it fails there too
+        }
+      } else if (a.contains("fleet")) {
+        const std::string out = a["output"].get<std::string>();
+        auto m = solvers::ReadFleetManifest(a["fleet"].get<std::string>(), out);
+        if (!m) {  // rank 0 read the same file: it failed there too, before any unit
+          std::cerr << "sinsid worker: " << m.error().ToString() << "\n";
+          mpi.Abort(2);
+        }
+        solvers::FleetBatchHooks h;  // a group leader's: the same outputs as rank 0 would write
+        h.tool_version = o.tool_version;
+        h.git_hash = o.git_hash;
+        h.now_utc = [] { return service::NowUtc(); };
+        h.report = a.value("report", false);
+        h.stop = &service::WorkerStopFlag();
+        mpi.ServeFleetBatch(*m, out, h, a.value("ranks_per_unit", 0));
+      }
+    }
+  }
+  if (!mpi.active()) return service::RunWorker(o, job);
+  service::WorkerDistribution d;
+  d.announce = [&](const nlohmann::json& a) { mpi.SendText(a.dump()); };
+  d.set_hooks = [&](solvers::IdentifyJobHooks* h, int threads) { mpi.SetHooks(h, threads); };
+  d.end_identification = [&] { mpi.EndJob(false); };
+  d.run_fleet = [&](const solvers::FleetManifest& m, const std::string& out, const solvers::FleetBatchHooks& h,
+                    int ranks_per_unit) {
+    const int g = MpiCli::FleetGroupSize(mpi.size(), m.units.size(), ranks_per_unit);
+    if (g >= mpi.size()) {
+      std::fprintf(stderr, "fleet: %d ranks on each unit\n", mpi.size());
+    } else {
+      std::fprintf(stderr, "fleet: rank 0 dispatches; %d groups of %d rank(s) run the units, largest first\n",
+                   (mpi.size() - 1 + g - 1) / g, g);
+    }
+    return mpi.RunFleetBatch(m, out, false, h, ranks_per_unit);
+  };
+  d.failure = [&] { return mpi.failure(); };
+  const int rc = service::RunWorker(o, job, &d);
+  if (mpi.failure().empty()) mpi.SendText("");  // the other ranks leave
+  mpi.Forget();
+  return mpi.Finish(rc);
+}
+
+}  // namespace
 
 void Register_serve(CLI::App& app, CommandRegistry& reg) {
   auto* sub = app.add_subcommand("serve", "Run the identification service (HTTP JSON API, job queue, unit registry; "
@@ -48,6 +116,12 @@ void Register_serve(CLI::App& app, CommandRegistry& reg) {
   sub->add_option("--cert", a->o.cert_file, "TLS certificate (PEM)");
   sub->add_option("--key", a->o.key_file, "TLS private key (PEM)");
   sub->add_flag("--insecure", a->o.insecure, "allow plain HTTP on a non-loopback address");
+  sub->add_option("--launcher", a->o.service.launcher,
+                  "run identify and fleet jobs through this MPI launcher, e.g. 'mpirun -n 16 --hostfile H' "
+                  "(DATA must be on storage every host sees)");
+  sub->add_option("--mpi-timeout", a->o.service.mpi_timeout_s,
+                  "launched jobs: seconds rank 0 waits for a rank's answer (default 600)")
+      ->check(CLI::PositiveNumber);
 
   auto* token = sub->add_subcommand("token", "Bearer tokens (shown once, stored as SHA-256)");
   token->require_subcommand(1);
@@ -65,6 +139,8 @@ void Register_serve(CLI::App& app, CommandRegistry& reg) {
   add_data(worker);
   worker->add_option("--job", a->job, "job id")->required();
   worker->add_option("--import-root", a->o.service.import_root, "as the server's");
+  worker->add_option("--mpi-timeout", a->o.service.mpi_timeout_s, "under a launcher: seconds rank 0 waits for a rank")
+      ->check(CLI::PositiveNumber);
 
   auto open = [a]() -> std::unique_ptr<service::Service> {
     std::string err;
@@ -122,7 +198,7 @@ void Register_serve(CLI::App& app, CommandRegistry& reg) {
     };
   });
   worker->callback([&reg, a] {
-    reg.action = [a]() -> int { return service::RunWorker(a->o.service, a->job); };
+    reg.action = [a]() -> int { return RunServiceWorker(a->o.service, a->job); };
   });
   sub->callback([&reg, a, sub] {
     if (!sub->get_subcommands().empty()) return;

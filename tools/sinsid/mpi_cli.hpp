@@ -2,7 +2,9 @@
 // The CLI side of solvers/mpi: start MPI only under mpirun/srun, route rank 0
 // through the distributed evaluator and the other ranks into the serving
 // loop, report a failed rank and abort so nothing hangs (docs/fleet.md).
+#include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -11,6 +13,7 @@
 #include <string>
 
 #include "sinsid/core/status.hpp"
+#include "sinsid/solvers/fleet.hpp"
 #include "sinsid/solvers/identify_job.hpp"
 #ifdef SINSID_HAVE_MPI
 #include "sinsid/solvers/mpi/mpi.hpp"
@@ -169,6 +172,190 @@ class MpiCli {
     return -1;
 #endif
   }
+  /// Rank 0 -> others: a text (see Session::SendText); "" when not under MPI.
+  void SendText(const std::string& t) {
+#ifdef SINSID_HAVE_MPI
+    if (s_) s_->SendText(t);
+#else
+    (void)t;
+#endif
+  }
+  std::string ReceiveText() {
+#ifdef SINSID_HAVE_MPI
+    return s_ ? s_->ReceiveText() : std::string();
+#else
+    return {};
+#endif
+  }
+  /// Other ranks whose own load of a job failed: answer its batches with
+  /// that failure until rank 0 ends it.
+  void DrainJob() {
+#ifdef SINSID_HAVE_MPI
+    if (s_) s_->DrainJob();
+#endif
+  }
+  /// Other ranks of a fleet batch: serve the unit rank 0 names until -1.
+  void ServeFleet(const solvers::FleetManifest& m) {
+    for (int v; (v = ReceiveControl()) >= 0;) {
+      if (static_cast<size_t>(v) >= m.units.size()) continue;
+      solvers::IdentifyRequest q = m.units[static_cast<size_t>(v)].request;
+      q.force = true;  // as on rank 0 (RunFleetBatch)
+      RunWorker(q);
+    }
+  }
+
+  /// Ranks per unit of a fleet batch over `ranks` ranks (docs/fleet.md).
+  /// ranks_per_unit > 0: that many (at most all). Auto (0): all ranks on
+  /// each unit for one unit or at most 2 ranks; else rank 0 dispatches and
+  /// the others form as many groups as there are units, ceil((K-1)/units)
+  /// ranks each. A result >= ranks means one group: every rank on every unit.
+  static int FleetGroupSize(int ranks, size_t units, int ranks_per_unit) {
+    if (ranks_per_unit > 0) return std::min(ranks_per_unit, ranks);
+    if (units <= 1 || ranks <= 2) return ranks;
+    const int n = static_cast<int>(std::min<size_t>(units, 1 << 20));
+    return std::max(1, (ranks - 1 + n - 1) / n);
+  }
+
+  /// Rank 0: a fleet batch (the CLI's fleet identify and the service's fleet
+  /// job). One group: solvers::RunFleetBatch with every rank on each unit.
+  /// Groups: rank 0 hands the units, largest first, to the group leaders as
+  /// they become free (dynamic load balancing) and rewrites the summary
+  /// after each; the leaders run solvers::RunFleetUnit. Unit outputs are
+  /// the same bytes either way (a unit's evaluations are bit-identical for
+  /// any rank count).
+  Expected<solvers::FleetBatchResult> RunFleetBatch(const solvers::FleetManifest& m, const std::string& dir, bool force,
+                                                    solvers::FleetBatchHooks h, int ranks_per_unit) {
+    const int g = FleetGroupSize(size(), m.units.size(), ranks_per_unit);
+    if (!active() || g >= size()) {
+      h.begin_unit = [this, &m](size_t unit, solvers::IdentifyJobHooks* jh) {
+        SendControl(static_cast<int>(unit));
+        SetHooks(jh, m.units[unit].request.threads);
+      };
+      h.end_unit = [this] { EndJob(true); };
+      auto r = solvers::RunFleetBatch(m, dir, force, h);
+      SendControl(-1);
+      return r;
+    }
+#ifdef SINSID_HAVE_MPI
+    ended_ = true;  // the world has no job of its own: the groups end theirs
+    s_->Split(-1);  // collective: rank 0 is in no group
+    const int groups = (size() - 1 + g - 1) / g;
+    const auto t_batch = std::chrono::steady_clock::now();
+    solvers::FleetBatchResult out;
+    const Status prepared = solvers::PrepareFleetDir(m, dir, force);
+    const auto order = solvers::FleetRunOrder(m);
+    std::vector<size_t> position(m.units.size(), 0);
+    for (size_t n = 0; n < order.size(); ++n) position[order[n]] = n;
+    size_t next = 0;
+    int released = 0;
+    bool stopping = !prepared;
+    while (released < groups) {
+      int fin = -1, state = 0;
+      const int r = s_->NextRequest(&fin, &state, 0.2, h.poll);
+      if (r < 0) {  // the launcher is ending the job (a rank died)
+        out.interrupted = true;
+        break;
+      }
+      if (fin >= 0 && static_cast<size_t>(fin) < m.units.size()) {
+        const solvers::FleetUnit& u = m.units[static_cast<size_t>(fin)];
+        if (state == 1) {
+          out.interrupted = true;
+          stopping = true;
+          if (h.unit_done) h.unit_done(position[fin] + 1, order.size(), u.name, "interrupted (best point so far written, not marked done)", 0);
+        } else {
+          ++out.ran;
+          const nlohmann::json st = solvers::ReadFleetUnitStatus(dir, u.name);
+          const bool ok = st.value("status", "") == "ok";
+          if (!ok) ++out.failed;
+          if (h.unit_done) {
+            h.unit_done(position[fin] + 1, order.size(), u.name, ok ? "ok" : "failed: " + st.value("error", std::string("?")),
+                        st.value("wall_s", 0.0));
+          }
+          (void)solvers::WriteFleetSummary(m, dir);  // rewritten at the end too
+        }
+      }
+      if (h.stop != nullptr && h.stop->load()) stopping = true;
+      while (!stopping && next < order.size() && !force && solvers::FleetUnitDone(dir, m.units[order[next]].name)) {
+        ++out.skipped;
+        if (h.unit_done) h.unit_done(next + 1, order.size(), m.units[order[next]].name, "done earlier, skipped", 0);
+        ++next;
+      }
+      if (stopping || next >= order.size()) {
+        s_->Assign(r, -1);
+        ++released;
+      } else {
+        s_->Assign(r, static_cast<int>(order[next++]));
+      }
+    }
+    if (!prepared) return prepared.error();
+    if (Status s = solvers::WriteFleetSummary(m, dir); !s) return s.error();
+    out.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_batch).count();
+    return out;
+#else
+    return solvers::RunFleetBatch(m, dir, force, h);
+#endif
+  }
+
+  /// The other ranks of a fleet batch (the same manifest and rank split as
+  /// rank 0's RunFleetBatch): serve every unit, or lead / serve a group.
+  void ServeFleetBatch(const solvers::FleetManifest& m, const std::string& dir, solvers::FleetBatchHooks h,
+                       int ranks_per_unit) {
+    const int g = FleetGroupSize(size(), m.units.size(), ranks_per_unit);
+    if (g >= size()) {
+      ServeFleet(m);
+      return;
+    }
+#ifdef SINSID_HAVE_MPI
+    ended_ = true;
+    std::unique_ptr<solvers::mpi::Session> grp = s_->Split((rank() - 1) / g);
+    grp->timeout_s = s_->timeout_s;
+    if (grp->rank() > 0) {
+      for (int v; (v = grp->ReceiveControl()) >= 0;) {  // a member: the leader's units
+        if (static_cast<size_t>(v) >= m.units.size()) continue;
+        solvers::IdentifyRequest q = m.units[static_cast<size_t>(v)].request;
+        q.force = true;
+        solvers::IdentifyJobHooks jh;
+        const int threads = std::max(1, q.threads);
+        jh.serve = [&grp, threads](const solvers::JobInputs& in) { return grp->Serve(in, threads); };
+        if (!solvers::RunIdentifyJob(q, jh)) grp->DrainJob();
+      }
+      return;
+    }
+    int fin = -1, state = 0;
+    for (int u; (u = s_->RequestUnit(fin, state)) >= 0;) {  // the leader
+      if (static_cast<size_t>(u) >= m.units.size()) break;
+      grp->SendControl(u);
+      h.begin_unit = [&grp, &m](size_t unit, solvers::IdentifyJobHooks* jh) {
+        if (grp->size() < 2) return;
+        const int threads = std::max(1, m.units[unit].request.threads);
+        solvers::mpi::Session* gp = grp.get();
+        jh->make_evaluator = [gp, threads](const solvers::JobInputs& in) { return gp->MakeEvaluator(in, threads); };
+      };
+      h.end_unit = [&grp] { grp->EndJob(); };
+      const solvers::FleetUnitOutcome o = solvers::RunFleetUnit(m, dir, static_cast<size_t>(u), h);
+      if (!grp->failure().empty()) {
+        std::fprintf(stderr, "sinsid: error: unit %s: %s; the batch stops (resume with the same command)\n",
+                     m.units[static_cast<size_t>(u)].name.c_str(), grp->failure().c_str());
+        s_->Abort(3);
+      }
+      fin = u;
+      state = o.interrupted ? 1 : 0;
+    }
+    grp->SendControl(-1);
+#else
+    (void)dir, (void)h;
+#endif
+  }
+
+  /// Terminate every rank (a worker that cannot go on alone).
+  [[noreturn]] void Abort(int code) {
+#ifdef SINSID_HAVE_MPI
+    if (s_) s_->Abort(code);
+#endif
+    std::fflush(stderr);
+    std::_Exit(code);
+  }
+
   /// Every rank stops together without a message (e.g. all failed to read the same manifest).
   void Forget() { ended_ = true; }
 

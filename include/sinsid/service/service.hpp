@@ -12,6 +12,8 @@
 // serializes writers (BEGIN IMMEDIATE, busy timeout), several processes
 // (server, workers, the CLI) share the database.
 #include <cstdint>
+#include <atomic>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -19,9 +21,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include "sinsid/solvers/fleet.hpp"
+#include "sinsid/solvers/identify_job.hpp"
+
 namespace sinsid::service {
 
-inline constexpr int kSchemaVersion = 1;
+inline constexpr int kSchemaVersion = 2;
 
 /// Roles, ordered: a role may do everything the ones below it may.
 enum class Role { kReader = 0, kSubmitter = 1, kApprover = 2, kAdmin = 3 };
@@ -58,7 +63,17 @@ struct ServiceOptions {
   /// most this fraction, and so may an identification drive's innovation
   /// objective (docs/service.md "QA verdict").
   double qa_holdout_tolerance = 0.05;
+  /// `sinsid serve --launcher 'mpirun -n 16 --hostfile H'`: identify and
+  /// fleet jobs run as LAUNCHER sinsid serve worker ... ("" = plain worker
+  /// processes). Their cancel is cooperative (the worker polls the flag at
+  /// each solver iteration; a signal to the launcher would end every rank
+  /// before rank 0 writes its best point).
+  std::string launcher;
+  double mpi_timeout_s = 600;  ///< launched workers: rank 0 waits this long for a rank's answer
 };
+
+/// Job kinds run through the launcher (when one is configured).
+bool LaunchedKind(const std::string& kind);
 
 class Store;  // SQLite connection pool (src/service/store.hpp)
 
@@ -157,6 +172,30 @@ std::string NowUtc();
 /// as artifacts, then finishes the job (and proposes a calibration) in one
 /// transaction. Returns the process exit status.
 int RunWorker(const ServiceOptions& options, int64_t job);
+
+/// A worker's distribution over MPI ranks (the CLI's `serve worker` under a
+/// launcher, tools/sinsid/mpi_cli.hpp). Only rank 0 runs RunWorker and
+/// touches the database; before each identification it announces what the
+/// other ranks must load to serve its replays (a JSON text: {"identify":
+/// request} or {"fleet": manifest path, "output": dir}), and the hooks
+/// install the distributed evaluator. Files named in an announcement are
+/// under DATA (shared storage on a cluster).
+struct WorkerDistribution {
+  std::function<void(const nlohmann::json& announce)> announce;
+  std::function<void(solvers::IdentifyJobHooks* hooks, int threads)> set_hooks;
+  std::function<void()> end_identification;   ///< after each identification
+  /// fleet: runs the batch over the ranks (every rank on each unit, or rank
+  /// groups fed by rank 0); the other ranks got the announcement first.
+  std::function<Expected<solvers::FleetBatchResult>(const solvers::FleetManifest&, const std::string& out,
+                                                    const solvers::FleetBatchHooks&, int ranks_per_unit)>
+      run_fleet;
+  std::function<std::string()> failure;         ///< "" or the failed rank's message
+};
+int RunWorker(const ServiceOptions& options, int64_t job, const WorkerDistribution* distribution);
+
+/// The flag a worker's SIGTERM sets (the solver stops at its next iteration
+/// and writes its best point so far); the MPI layer sets it too when a rank fails.
+std::atomic<bool>& WorkerStopFlag();
 
 /// QA verdict of a finished identification (qa.json) under the service's
 /// policy: {"pass", "reasons", "checks": [{"name","pass","value","limit"}]}.

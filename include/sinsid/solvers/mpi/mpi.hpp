@@ -7,6 +7,7 @@
 // MPI is touched only when the process was started by mpirun/srun.
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -62,6 +63,26 @@ class Session {
   /// Rank 0 -> others: a control integer (fleet: next unit, -1 done); others receive it.
   void SendControl(int value);
   int ReceiveControl();
+  /// Rank 0 -> others: a text (the service's worker: the job each rank
+  /// rebuilds, "" = no more); others receive it (control values in between
+  /// are skipped).
+  void SendText(const std::string& text);
+  std::string ReceiveText();
+
+  /// Rank groups of a fleet batch (docs/fleet.md): a session over the
+  /// members of `color` (collective over this session; color < 0: none,
+  /// returns null). Its rank 0 leads the group's identifications; failures
+  /// name world ranks. The world session outlives its groups.
+  std::unique_ptr<Session> Split(int color);
+  /// A group leader -> world rank 0: `finished` unit (-1: none yet) with
+  /// its state (0 ran, 1 interrupted); returns the next unit (-1: no more).
+  int RequestUnit(int finished, int state);
+  /// World rank 0 (the dispatcher): waits for a leader's request, calling
+  /// `poll` every poll_s; returns the leader's rank (-1 when the launcher
+  /// is ending the job).
+  int NextRequest(int* finished, int* state, double poll_s, const std::function<void()>& poll);
+  void Assign(int rank, int unit);
+  int world_rank() const { return world_rank_; }
 
   /// "" or the failure that stopped the run ("rank R did not answer within T s").
   const std::string& failure() const { return failure_; }
@@ -73,7 +94,7 @@ class Session {
   Session() = default;
   struct Impl;
   std::shared_ptr<Impl> impl_;
-  int rank_ = 0, size_ = 1;
+  int rank_ = 0, size_ = 1, world_rank_ = 0;
   std::string failure_;
   Stats stats_;
   friend struct Impl;
