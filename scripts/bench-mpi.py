@@ -61,18 +61,22 @@ def main():
     ap.add_argument("--ranks", default="1,2,3")
     ap.add_argument("--fleet-units", type=int, default=20)
     ap.add_argument("--fleet-drive-s", type=float, default=150)
-    ap.add_argument("--fleet-ranks", default="1,2")
+    ap.add_argument("--fleet-ranks", default="1,2,3,3:3",
+                    help="fleet runs: K or K:G (G = --ranks-per-unit; K alone = auto)")
+    ap.add_argument("--fleet-only", action="store_true", help="only the fleet throughput runs")
     ap.add_argument("--mpirun", default="mpirun")
     a = ap.parse_args()
     os.makedirs(a.work, exist_ok=True)
     env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1", OMPI_MCA_btl="self,vader")
     mpi = [a.mpirun, "--oversubscribe", "--bind-to", "none"]
-    drives = make_drives(a.sinsid, a.work, a.drives, a.drive_s, "s")
+    if a.fleet_only:
+        a.ranks = ""
+    drives = make_drives(a.sinsid, a.work, a.drives, a.drive_s, "s") if a.ranks else []
     base = ["identify", *drives, "--params", a.params, "--max-evals", str(a.max_evals), "--max-iterations",
             str(a.max_iterations), "--threads", "1", "--force"]
     rec = {"drives": a.drives, "drive_s": a.drive_s, "params": a.params, "runs": []}
     ref = None
-    for k in [int(x) for x in a.ranks.split(",")]:
+    for k in [int(x) for x in a.ranks.split(",") if x]:
         out = os.path.join(a.work, f"k{k}")
         statf = os.path.join(a.work, f"k{k}.stats.json")
         if os.path.exists(statf):
@@ -101,7 +105,7 @@ def main():
     # the K=1 run (solver, QA scoring replays on rank 0), m_b the tasks of
     # batch b, C(K) per batch (K-1) messages of latency L plus the bytes at
     # bandwidth B.
-    r1 = rec["runs"][0]
+    r1 = rec["runs"][0] if rec["runs"] else None
     mpirun_runs = [r for r in rec["runs"] if "mpi" in r]
     if mpirun_runs:
         st = mpirun_runs[0]["mpi"]
@@ -148,15 +152,29 @@ def main():
         mp = os.path.join(a.work, "fleet.json")
         json.dump(man, open(mp, "w"))
         rec["fleet"] = {"units": a.fleet_units, "drives_per_unit": 3, "drive_s": a.fleet_drive_s, "runs": []}
-        for k in [int(x) for x in a.fleet_ranks.split(",")]:
-            out = os.path.join(a.work, f"fleet{k}")
+        ref = None
+        for spec in a.fleet_ranks.split(","):
+            k, _, g = spec.partition(":")
+            k = int(k)
+            out = os.path.join(a.work, f"fleet{k}_{g or 'auto'}")
             l0 = load()
             cmd = ([a.sinsid] if k == 1 else mpi + ["-n", str(k), a.sinsid]) + ["fleet", "identify", mp, "-o", out,
                                                                                 "--force", "--no-report", "-q"]
+            if g:
+                cmd += ["--ranks-per-unit", g]
             wall, _ = sh(cmd, env=env)
-            rec["fleet"]["runs"].append({"ranks": k, "wall_s": wall, "units_per_hour": a.fleet_units / wall * 3600,
+            # Every unit's outputs the same bytes as the first run's.
+            files = [os.path.join("units", u["name"], f) for u in units for f in ("calibration.json", "trace.csv")]
+            same = None
+            if ref is None:
+                ref = out
+            else:
+                same = all(open(os.path.join(ref, f), "rb").read() == open(os.path.join(out, f), "rb").read() for f in files)
+            rec["fleet"]["runs"].append({"ranks": k, "ranks_per_unit": g or "auto", "wall_s": wall,
+                                         "units_per_hour": a.fleet_units / wall * 3600, "bit_identical": same,
                                          "load_before": l0, "load_after": load()})
-            print(f"fleet K={k}: {wall:.1f} s, {a.fleet_units / wall * 3600:.0f} units/h", file=sys.stderr)
+            print(f"fleet K={k} ranks-per-unit {g or 'auto'}: {wall:.1f} s, {a.fleet_units / wall * 3600:.0f} units/h"
+                  f" (load {l0:.2f}; outputs identical to the first run: {same})", file=sys.stderr)
     json.dump(rec, open(os.path.join(a.work, "bench-mpi.json"), "w"), indent=1)
     print(json.dumps(rec, indent=1))
 

@@ -47,7 +47,7 @@ class MpiCli {
   ~MpiCli() {
 #ifdef SINSID_HAVE_MPI
     if (!s_) return;
-    if (!s_->failure().empty()) s_->Abort(1);  // a dead rank would block MPI_Finalize
+    if (!failure().empty()) s_->Abort(1);  // a dead rank would block MPI_Finalize
     if (s_->rank() == 0 && !ended_) s_->EndJob();
 #endif
   }
@@ -254,6 +254,7 @@ class MpiCli {
       const int r = s_->NextRequest(&fin, &state, 0.2, h.poll);
       if (r < 0) {  // the launcher is ending the job (a rank died)
         out.interrupted = true;
+        batch_failure_ = "an MPI rank of the fleet batch ended: the launcher is ending the job";
         break;
       }
       if (fin >= 0 && static_cast<size_t>(fin) < m.units.size()) {
@@ -362,19 +363,18 @@ class MpiCli {
   /// "" or the failed rank's message.
   std::string failure() const {
 #ifdef SINSID_HAVE_MPI
-    return s_ ? s_->failure() : std::string();
-#else
-    return {};
+    if (s_ && !s_->failure().empty()) return s_->failure();
 #endif
+    return batch_failure_;
   }
 
   /// Rank 0's exit: after a rank failure, the message and MPI_Abort (the
   /// outputs, best point so far, are already written).
   int Finish(int code) {
 #ifdef SINSID_HAVE_MPI
-    if (s_ && !s_->failure().empty()) {
+    if (s_ && !failure().empty()) {
       std::fprintf(stderr, "sinsid: error: %s; the run stopped and wrote the best point so far (interrupted)\n",
-                   s_->failure().c_str());
+                   failure().c_str());
       s_->Abort(3);
     }
 #endif
@@ -390,6 +390,7 @@ class MpiCli {
  private:
 #endif
   bool ended_ = true;
+  std::string batch_failure_;  ///< rank 0 of a fleet batch in rank groups: the launcher ended it
 };
 
 }  // namespace sinsid::cli
