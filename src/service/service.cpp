@@ -995,7 +995,7 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
     }
     return std::nullopt;
   };
-  json drives, holdout;
+  json drives = json::array(), holdout = json::array();
   json units = json::array();  // fleet: per unit its drives and its calibration at submission
   if (fleet) {
     std::set<std::string> serials;

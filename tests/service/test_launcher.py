@@ -72,6 +72,8 @@ class Launcher(unittest.TestCase):
         cls.srv = H.Server(cls.data, ["--workers", "1", "--launcher", launcher]).start()
         cls.srv.make_tokens()
         cls.s = cls.srv.session("submitter")
+        cls.job_schema = H.validator_for_ref("sinsid/openapi.json#/components/schemas/Job")
+        cls.submit_schema = H.validator_for_ref("sinsid/openapi.json#/components/schemas/JobSubmit")
         cls.ids = []
         for i, serial in enumerate(("IMU-A", "IMU-B")):
             H.create_unit(cls.s, serial, {})
@@ -111,11 +113,15 @@ class Launcher(unittest.TestCase):
         for version, (extra, mode) in enumerate((({}, "rank 0 dispatches; 2 groups of 1 rank(s)"),
                                                  ({"ranks-per-unit": 3}, "3 ranks on each unit")), start=2):
             t0 = time.monotonic()
-            fleet = H.submit(self.s, {"kind": "fleet", "options": dict(OPTIONS, **extra),
-                                      "units": [{"unit": "IMU-A", "drives": [self.ids[0]]},
-                                                {"unit": "IMU-B", "drives": [self.ids[1]]}]})
+            body = {"kind": "fleet", "options": dict(OPTIONS, **extra),
+                    "units": [{"unit": "IMU-A", "drives": [self.ids[0]]}, {"unit": "IMU-B", "drives": [self.ids[1]]}]}
+            self.submit_schema.validate(body)  # the OpenAPI document describes fleet submissions
+            self.assertFalse(self.submit_schema.is_valid(dict(body, unit="IMU-A")))
+            fleet = H.submit(self.s, body)
             self.assertIsNone(fleet["unit"])
+            self.job_schema.validate(fleet)
             fleet = H.wait_job(self.s, fleet["id"], timeout=300)
+            self.job_schema.validate(fleet)
             self.assertEqual(fleet["state"], "succeeded", fleet)
             got = {u["unit"]: u for u in fleet["units"]}
             self.assertEqual(got["IMU-A"]["status"], "ok", got)

@@ -317,6 +317,7 @@ TEST_F(ServiceLib, FleetJobIsTheFleetBatchByteForByteAndProposesPerUnit) {
   ASSERT_EQ(sub.status, 201) << sub.body.dump();
   const int64_t id = sub.body["id"];
   EXPECT_TRUE(sub.body["unit"].is_null());
+  EXPECT_EQ(sub.body["drives"], json::array());  // a fleet's drives are per unit
   ASSERT_EQ(sub.body["units"].size(), 2u);
   EXPECT_EQ(sub.body["units"][0]["config_version"], 0);
   EXPECT_EQ(svc_->ListJobs("", "U2", "fleet").body["jobs"].size(), 1u);  // listed under each of its units
