@@ -21,7 +21,7 @@ namespace {
 
 constexpr int kTagTasks = 11, kTagParts = 12, kTagEnd = 13, kTagControl = 14, kTagText = 15;
 // Fleet dispatcher (world communicator): a group leader asks for a unit, world rank 0 assigns one.
-constexpr int kTagReady = 16, kTagAssign = 17;
+constexpr int kTagReady = 16, kTagAssign = 17, kTagStop = 18;
 // WorkerLoop's return when a text message arrived (control values are >= -1).
 constexpr int kTextArrived = INT_MIN + 1;
 
@@ -544,24 +544,29 @@ std::unique_ptr<Session> Session::Split(int color) {
   return g;
 }
 
-int Session::RequestUnit(int finished, int state) {
-  const int32_t msg[2] = {finished, state};
-  MPI_Send(msg, sizeof msg, MPI_CHAR, 0, kTagReady, impl_->comm);
+int Session::RequestUnit(int finished, int state, const std::string& note) {
+  std::vector<char> msg(2 * sizeof(int32_t) + note.size());
+  const int32_t head[2] = {finished, state};
+  std::memcpy(msg.data(), head, sizeof head);
+  if (!note.empty()) std::memcpy(msg.data() + sizeof head, note.data(), note.size());
+  MPI_Send(msg.data(), static_cast<int>(msg.size()), MPI_CHAR, 0, kTagReady, impl_->comm);
   int32_t unit = -1;
   MPI_Recv(&unit, sizeof unit, MPI_CHAR, 0, kTagAssign, impl_->comm, MPI_STATUS_IGNORE);
   return unit;
 }
 
-int Session::NextRequest(int* finished, int* state, double poll_s, const std::function<void()>& poll) {
+int Session::NextRequest(int* finished, int* state, std::string* note, double poll_s, const std::function<void()>& poll) {
   for (;;) {
     int flag = 0;
     MPI_Status st;
     MPI_Iprobe(MPI_ANY_SOURCE, kTagReady, impl_->comm, &flag, &st);
     if (flag) {
-      int32_t msg[2] = {-1, 0};
-      MPI_Recv(msg, sizeof msg, MPI_CHAR, st.MPI_SOURCE, kTagReady, impl_->comm, MPI_STATUS_IGNORE);
-      *finished = msg[0];
-      *state = msg[1];
+      std::vector<char> buf = ReceiveFrom(impl_->comm, st.MPI_SOURCE, kTagReady, &st);
+      int32_t head[2] = {-1, 0};
+      if (buf.size() >= sizeof head) std::memcpy(head, buf.data(), sizeof head);
+      *finished = head[0];
+      *state = head[1];
+      note->assign(buf.begin() + static_cast<std::ptrdiff_t>(std::min(buf.size(), sizeof head)), buf.end());
       return st.MPI_SOURCE;
     }
     if (poll) poll();
@@ -573,6 +578,19 @@ int Session::NextRequest(int* finished, int* state, double poll_s, const std::fu
 void Session::Assign(int rank, int unit) {
   const int32_t u = unit;
   MPI_Send(&u, sizeof u, MPI_CHAR, rank, kTagAssign, impl_->comm);
+}
+
+void Session::SendStop(int rank) { MPI_Send(nullptr, 0, MPI_CHAR, rank, kTagStop, impl_->comm); }
+
+bool Session::StopRequested() {
+  int flag = 0;
+  MPI_Status st;
+  MPI_Iprobe(0, kTagStop, impl_->comm, &flag, &st);
+  if (flag) {
+    MPI_Recv(nullptr, 0, MPI_CHAR, 0, kTagStop, impl_->comm, MPI_STATUS_IGNORE);
+    stop_seen_ = true;
+  }
+  return stop_seen_;
 }
 
 }  // namespace sinsid::solvers::mpi

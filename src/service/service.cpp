@@ -1030,15 +1030,15 @@ Reply Service::SubmitJob(const Caller& c, const json& body) {
     SQLite::Statement q(*db, "SELECT unit, state, drives_json, kind FROM jobs WHERE id = ?");
     q.bind(1, options["job"].get<int64_t>());
     if (!q.executeStep()) return ErrorReply(404, "not_found", "no job with this id", "options.job");
+    if (Str(q, 3) == "fleet") {
+      return ErrorReply(400, "bad_option", "a fleet job's per-unit reports are among its artifacts (options.report)",
+                        "options.job");
+    }
     if (Str(q, 0) != unit) return ErrorReply(400, "other_unit", "job of unit " + Str(q, 0), "options.job");
     if (Str(q, 1) != "succeeded" && Str(q, 1) != "cancelled") {
       return ErrorReply(409, "not_finished", "the job is " + Str(q, 1) + ": nothing to report yet", "options.job");
     }
     if (Str(q, 3) == "report") return ErrorReply(400, "bad_option", "a report job cannot report on a report job", "options.job");
-    if (Str(q, 3) == "fleet") {
-      return ErrorReply(400, "bad_option", "a fleet job's per-unit reports are among its artifacts (options.report)",
-                        "options.job");
-    }
     drives = ParseStored(Str(q, 2));
   }
   if (drives.empty() && kind != "calibrate-static" && !fleet) return ErrorReply(400, "missing_field", "at least one drive", "drives");

@@ -179,7 +179,7 @@ std::unique_ptr<Store> Store::Open(const std::string& path, std::string* error) 
       db->exec(kMigrations[v]);
       db->exec("PRAGMA user_version=" + std::to_string(v + 1));
     }
-    {
+    if (have < kSchemaVersion) {
       SQLite::Statement fk(*db, "PRAGMA foreign_key_check");
       if (fk.executeStep()) {
         *error = path + ": migration left a dangling reference in table " + fk.getColumn(0).getString();

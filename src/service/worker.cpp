@@ -527,6 +527,17 @@ int RunWorker(const ServiceOptions& options, int64_t id, const WorkerDistributio
   const bool cancelled = svc->CancelRequested(id) || (g_stop.load() && rank_failure.empty());
   auto db = svc->store().Connect();
   WriteTransaction tx(db);
+  {
+    // Still ours? (A job requeued after this worker was presumed lost, or
+    // failed meanwhile, is not finished twice and gets no proposal.)
+    SQLite::Statement q(*db, "SELECT state FROM jobs WHERE id = ?");
+    q.bind(1, id);
+    if (!q.executeStep() || q.getColumn(0).getString() != "running") {
+      std::fprintf(stderr, "sinsid worker: job %lld is no longer running; its outputs are not recorded\n",
+                   static_cast<long long>(id));
+      return 0;
+    }
+  }
   json calibration_version = nullptr;
   const bool proposing = !cancelled && !interrupted && rank_failure.empty();
   if (job.kind == "identify" && proposing && qa.is_object()) {

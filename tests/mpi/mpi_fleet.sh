@@ -15,14 +15,15 @@ cat > "$work/fleet.json" <<'JSON'
  "units": [
   {"name": "imu-a", "drives": ["d0.sdrv"], "truth": ["d0.truth"]},
   {"name": "imu-broken", "drives": ["broken.sdrv"]},
+  {"name": "imu-missing", "drives": ["no-such-drive.sdrv"]},
   {"name": "imu-b", "drives": ["d1.sdrv", "d0.sdrv"]}
  ]}
 JSON
 set +e
 "$sinsid" fleet identify "$work/fleet.json" -o "$work/plain" --no-report -q 2>/dev/null; rc1=$?
-"$mpirun" -n 3 "$sinsid" fleet identify "$work/fleet.json" -o "$work/mpi" --no-report 2>"$work/mpi.err"; rc2=$?
-"$mpirun" -n 3 "$sinsid" fleet identify "$work/fleet.json" -o "$work/mpi2" --no-report --ranks-per-unit 2 2>"$work/mpi2.err"; rc3=$?
-"$mpirun" -n 3 "$sinsid" fleet identify "$work/fleet.json" -o "$work/mpi3" --no-report --ranks-per-unit 3 2>"$work/mpi3.err"; rc4=$?
+timeout 120 "$mpirun" -n 3 "$sinsid" fleet identify "$work/fleet.json" -o "$work/mpi" --no-report 2>"$work/mpi.err"; rc2=$?
+timeout 120 "$mpirun" -n 3 "$sinsid" fleet identify "$work/fleet.json" -o "$work/mpi2" --no-report --ranks-per-unit 2 2>"$work/mpi2.err"; rc3=$?
+timeout 120 "$mpirun" -n 3 "$sinsid" fleet identify "$work/fleet.json" -o "$work/mpi3" --no-report --ranks-per-unit 3 2>"$work/mpi3.err"; rc4=$?
 set -e
 [ "$rc1" -eq 1 ] && [ "$rc2" -eq 1 ] && [ "$rc3" -eq 1 ] && [ "$rc4" -eq 1 ] || {
   echo "exit codes $rc1 $rc2 $rc3 $rc4"; cat "$work"/mpi*.err; exit 1; }

@@ -19,6 +19,7 @@ usage: test_launcher.py SINSID SRC_DIR WORK_DIR   (SINSID_TEST_MPIRUN = mpirun)
 """
 import json
 import os
+import re
 import sys
 import time
 import unittest
@@ -105,6 +106,8 @@ class Launcher(unittest.TestCase):
         self.same_as_cli(job, 0)
         log = self.worker_log(job["id"])
         self.assertIn("mpi: 3 ranks", log, log[-2000:])
+        remote = re.search(r"drive tasks \((\d+) on other ranks\)", log)
+        self.assertTrue(remote and int(remote.group(1)) > 0, log[-2000:])  # the other ranks did replays
         print("identify job through the launcher: %.1f s" % (time.monotonic() - t0))
 
         # Fleet jobs, spread both ways: auto (rank 0 dispatches the units to

@@ -363,7 +363,9 @@ TEST_F(ServiceLib, FleetJobIsTheFleetBatchByteForByteAndProposesPerUnit) {
   EXPECT_TRUE(job["artifacts"].contains("fleet-summary.json"));
   EXPECT_TRUE(job["artifacts"].contains("index.html"));
   // A report job of a fleet job is refused (its reports are its artifacts).
-  EXPECT_EQ(svc_->SubmitJob(admin_, {{"kind", "report"}, {"unit", "U1"}, {"options", {{"job", id}}}}).status, 400);
+  Reply rep = svc_->SubmitJob(admin_, {{"kind", "report"}, {"unit", "U1"}, {"options", {{"job", id}}}});
+  EXPECT_EQ(rep.status, 400);
+  EXPECT_EQ(rep.body["error"]["code"], "bad_option") << rep.body.dump();
 }
 
 TEST_F(ServiceLib, SchemaVersion1MigratesKeepingJobsAndCalibrations) {

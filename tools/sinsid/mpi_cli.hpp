@@ -248,21 +248,38 @@ class MpiCli {
     for (size_t n = 0; n < order.size(); ++n) position[order[n]] = n;
     size_t next = 0;
     int released = 0;
-    bool stopping = !prepared;
+    bool stopping = !prepared, stop_sent = false;
+    std::vector<int> running(static_cast<size_t>(size()), -1);  // unit of each leader, -1 idle
+    // A stop (Ctrl-C, a service cancel): no new unit, and every running unit
+    // is told to stop at its next solver iteration (best point so far).
+    auto poll = [&] {
+      if (h.poll) h.poll();
+      if (stop_sent || h.stop == nullptr || !h.stop->load()) return;
+      stop_sent = stopping = out.interrupted = true;
+      for (int r = 1; r < size(); ++r) {
+        if (running[static_cast<size_t>(r)] >= 0) s_->SendStop(r);
+      }
+    };
     while (released < groups) {
       int fin = -1, state = 0;
-      const int r = s_->NextRequest(&fin, &state, 0.2, h.poll);
+      std::string note;
+      const int r = s_->NextRequest(&fin, &state, &note, 0.2, poll);
       if (r < 0) {  // the launcher is ending the job (a rank died)
         out.interrupted = true;
         batch_failure_ = "an MPI rank of the fleet batch ended: the launcher is ending the job";
         break;
       }
+      running[static_cast<size_t>(r)] = -1;
       if (fin >= 0 && static_cast<size_t>(fin) < m.units.size()) {
         const solvers::FleetUnit& u = m.units[static_cast<size_t>(fin)];
-        if (state == 1) {
+        if (state == 1 || state == 2) {
           out.interrupted = true;
           stopping = true;
-          if (h.unit_done) h.unit_done(position[fin] + 1, order.size(), u.name, "interrupted (best point so far written, not marked done)", 0);
+          if (state == 2 && batch_failure_.empty()) batch_failure_ = note;  // the group lost a rank
+          if (h.unit_done) {
+            h.unit_done(position[fin] + 1, order.size(), u.name,
+                        state == 2 ? "stopped: " + note : "interrupted (best point so far written, not marked done)", 0);
+          }
         } else {
           ++out.ran;
           const nlohmann::json st = solvers::ReadFleetUnitStatus(dir, u.name);
@@ -275,7 +292,7 @@ class MpiCli {
           (void)solvers::WriteFleetSummary(m, dir);  // rewritten at the end too
         }
       }
-      if (h.stop != nullptr && h.stop->load()) stopping = true;
+      poll();
       while (!stopping && next < order.size() && !force && solvers::FleetUnitDone(dir, m.units[order[next]].name)) {
         ++out.skipped;
         if (h.unit_done) h.unit_done(next + 1, order.size(), m.units[order[next]].name, "done earlier, skipped", 0);
@@ -285,6 +302,7 @@ class MpiCli {
         s_->Assign(r, -1);
         ++released;
       } else {
+        running[static_cast<size_t>(r)] = static_cast<int>(order[next]);
         s_->Assign(r, static_cast<int>(order[next++]));
       }
     }
@@ -322,27 +340,43 @@ class MpiCli {
       }
       return;
     }
+    // The leader. Its members learn each unit in begin_unit, so a unit that
+    // cannot run (a missing drive: no identification) never involves them.
+    if (h.stop == nullptr) h.stop = &leader_stop_;
+    h.begin_unit = [&grp, &m](size_t unit, solvers::IdentifyJobHooks* jh) {
+      if (grp->size() < 2) return;
+      grp->SendControl(static_cast<int>(unit));
+      const int threads = std::max(1, m.units[unit].request.threads);
+      solvers::mpi::Session* gp = grp.get();
+      jh->make_evaluator = [gp, threads](const solvers::JobInputs& in) { return gp->MakeEvaluator(in, threads); };
+    };
+    h.end_unit = [&grp] {
+      if (grp->size() >= 2) grp->EndJob();
+    };
+    // Rank 0's stop reaches the running unit at its next solver iteration.
+    auto progress = h.progress;
+    std::atomic<bool>* stop = h.stop;
+    h.progress = [this, progress, stop](const std::string& unit, const std::string& stage, const solvers::TraceEntry& t) {
+      if (s_->StopRequested()) stop->store(true);
+      if (progress) progress(unit, stage, t);
+    };
     int fin = -1, state = 0;
-    for (int u; (u = s_->RequestUnit(fin, state)) >= 0;) {  // the leader
+    std::string note;
+    for (int u; (u = s_->RequestUnit(fin, state, note)) >= 0;) {
       if (static_cast<size_t>(u) >= m.units.size()) break;
-      grp->SendControl(u);
-      h.begin_unit = [&grp, &m](size_t unit, solvers::IdentifyJobHooks* jh) {
-        if (grp->size() < 2) return;
-        const int threads = std::max(1, m.units[unit].request.threads);
-        solvers::mpi::Session* gp = grp.get();
-        jh->make_evaluator = [gp, threads](const solvers::JobInputs& in) { return gp->MakeEvaluator(in, threads); };
-      };
-      h.end_unit = [&grp] { grp->EndJob(); };
+      if (s_->StopRequested()) stop->store(true);
       const solvers::FleetUnitOutcome o = solvers::RunFleetUnit(m, dir, static_cast<size_t>(u), h);
-      if (!grp->failure().empty()) {
-        std::fprintf(stderr, "sinsid: error: unit %s: %s; the batch stops (resume with the same command)\n",
-                     m.units[static_cast<size_t>(u)].name.c_str(), grp->failure().c_str());
-        s_->Abort(3);
-      }
       fin = u;
       state = o.interrupted ? 1 : 0;
+      if (!grp->failure().empty()) {
+        // A member of this group failed: rank 0 records it, stops the batch
+        // and ends every rank after its outputs are written.
+        state = 2;
+        note = "unit " + m.units[static_cast<size_t>(u)].name + ": " + grp->failure();
+        std::fprintf(stderr, "sinsid: error: %s; the batch stops (resume with the same command)\n", note.c_str());
+      }
     }
-    grp->SendControl(-1);
+    if (grp->size() >= 2) grp->SendControl(-1);
 #else
     (void)dir, (void)h;
 #endif
@@ -364,6 +398,9 @@ class MpiCli {
   std::string failure() const {
 #ifdef SINSID_HAVE_MPI
     if (s_ && !s_->failure().empty()) return s_->failure();
+    if (batch_failure_.empty() && s_ && s_->rank() == 0 && g_mpi_terminated.load()) {
+      return "an MPI rank ended: the launcher is ending the job";  // rank 0 was not waiting for it
+    }
 #endif
     return batch_failure_;
   }
@@ -390,7 +427,8 @@ class MpiCli {
  private:
 #endif
   bool ended_ = true;
-  std::string batch_failure_;  ///< rank 0 of a fleet batch in rank groups: the launcher ended it
+  std::string batch_failure_;  ///< rank 0 of a fleet batch in rank groups: a group lost a rank
+  std::atomic<bool> leader_stop_{false};
 };
 
 }  // namespace sinsid::cli
