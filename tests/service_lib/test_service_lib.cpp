@@ -366,6 +366,17 @@ TEST_F(ServiceLib, FleetJobIsTheFleetBatchByteForByteAndProposesPerUnit) {
   Reply rep = svc_->SubmitJob(admin_, {{"kind", "report"}, {"unit", "U1"}, {"options", {{"job", id}}}});
   EXPECT_EQ(rep.status, 400);
   EXPECT_EQ(rep.body["error"]["code"], "bad_option") << rep.body.dump();
+  // A unit whose drive cannot be read fails alone; with no unit finished the job fails, naming it.
+  sub = svc_->SubmitJob(admin_, {{"kind", "fleet"}, {"units", {{{"unit", "U1"}, {"drives", {d1}}}}}, {"options", opts}});
+  ASSERT_EQ(sub.status, 201) << sub.body.dump();
+  fs::remove(svc_->ArtifactPath(d1));
+  ASSERT_EQ(svc_->ClaimNextJob(), sub.body["id"].get<int64_t>());
+  EXPECT_EQ(RunWorker(opt_, sub.body["id"]), 0);
+  job = svc_->GetJob(std::to_string(sub.body["id"].get<int64_t>())).body;
+  EXPECT_EQ(job["state"], "failed") << job.dump();
+  EXPECT_EQ(job["units"][0]["status"], "failed") << job.dump();
+  EXPECT_NE(job["error"].get<std::string>().find("no unit finished: U1: "), std::string::npos) << job.dump();
+  EXPECT_EQ(svc_->GetCalibration("U1", "2").status, 404);  // no proposal
 }
 
 TEST_F(ServiceLib, SchemaVersion1MigratesKeepingJobsAndCalibrations) {
@@ -400,6 +411,8 @@ TEST_F(ServiceLib, SchemaVersion1MigratesKeepingJobsAndCalibrations) {
     EXPECT_FALSE(fk.executeStep());  // no dangling reference
   }
   EXPECT_EQ(db->execAndGet("PRAGMA integrity_check").getString(), "ok");
+  EXPECT_EQ(db->execAndGet("SELECT COUNT(*) FROM sqlite_master WHERE type = 'index' AND name = 'jobs_queue'").getInt(), 1);
+  EXPECT_EQ(db->execAndGet("SELECT COUNT(*) FROM sqlite_master WHERE name = 'jobs_v2'").getInt(), 0);
   // The rebuilt table keeps its constraints: a fleet job has no single unit.
   EXPECT_THROW(db->exec("INSERT INTO jobs(kind, state, unit, drives_json, holdout_json, options_json, config_json, "
                         "config_version, max_attempts, created_utc, request_sha256, submitted_by) VALUES('fleet', "
