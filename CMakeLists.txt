@@ -167,6 +167,13 @@ target_include_directories(sinsid_service PUBLIC ${PROJECT_SOURCE_DIR}/include P
 target_link_libraries(sinsid_service PUBLIC sinsid_solvers sinsid_noise SQLiteCpp PkgConfig::HTTPLIB OpenSSL::Crypto Threads::Threads
                       PRIVATE sinsid_flags)
 sinsid_use_pch(sinsid_service lib)
+if(SINSID_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # GCC 12 under -fsanitize reports -Wmaybe-uninitialized inside libstdc++'s
+  # <regex> (std::function members of the NFA states), which cpp-httplib's
+  # router and the service's input patterns instantiate: a false positive of
+  # the sanitizer instrumentation (Release builds are clean).
+  target_compile_options(sinsid_service PRIVATE -Wno-maybe-uninitialized)
+endif()
 list(APPEND SINSID_COMPONENTS sinsid_service)
 
 # Distribution over MPI ranks (solvers/mpi, docs/fleet.md): optional; the
