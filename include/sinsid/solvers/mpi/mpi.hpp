@@ -74,14 +74,19 @@ class Session {
   /// returns null). Its rank 0 leads the group's identifications; failures
   /// name world ranks. The world session outlives its groups.
   std::unique_ptr<Session> Split(int color);
-  /// A group leader -> world rank 0: `finished` unit (-1: none yet) with
-  /// its state (0 ran, 1 interrupted); returns the next unit (-1: no more).
-  int RequestUnit(int finished, int state);
+  /// A group leader -> world rank 0: the `finished` unit (-1: none yet)
+  /// and its state (0 ran, 1 interrupted, 2 the group lost a rank: `note`
+  /// says which); returns the next unit (-1: no more).
+  int RequestUnit(int finished, int state, const std::string& note = "");
   /// World rank 0 (the dispatcher): waits for a leader's request, calling
   /// `poll` every poll_s; returns the leader's rank (-1 when the launcher
   /// is ending the job).
-  int NextRequest(int* finished, int* state, double poll_s, const std::function<void()>& poll);
+  int NextRequest(int* finished, int* state, std::string* note, double poll_s, const std::function<void()>& poll);
   void Assign(int rank, int unit);
+  /// World rank 0 -> a leader: stop the running unit (best point so far);
+  /// the leader checks at each solver iteration (latched).
+  void SendStop(int rank);
+  bool StopRequested();
   int world_rank() const { return world_rank_; }
 
   /// "" or the failure that stopped the run ("rank R did not answer within T s").
@@ -95,6 +100,7 @@ class Session {
   struct Impl;
   std::shared_ptr<Impl> impl_;
   int rank_ = 0, size_ = 1, world_rank_ = 0;
+  bool stop_seen_ = false;
   std::string failure_;
   Stats stats_;
   friend struct Impl;
