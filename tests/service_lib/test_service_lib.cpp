@@ -91,7 +91,9 @@ TEST_F(ServiceLib, TokensAreStoredOnlyAsHashesAndRevocable) {
   ASSERT_TRUE(who);
   EXPECT_EQ(who->token_name, "alice");
   EXPECT_EQ(who->role, Role::kApprover);
-  EXPECT_FALSE(svc_->Authenticate(token.substr(0, 70) + "0", "x"));
+  std::string wrong = token;  // one hex digit changed (always to another digit: the token is random)
+  wrong.back() = wrong.back() == '0' ? '1' : '0';
+  EXPECT_FALSE(svc_->Authenticate(wrong, "x"));
   EXPECT_FALSE(svc_->Authenticate("", "x"));
   EXPECT_EQ(svc_->RevokeToken("alice").status, 200);
   EXPECT_FALSE(svc_->Authenticate(token, "x"));
