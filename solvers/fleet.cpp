@@ -220,19 +220,7 @@ nlohmann::json FleetSummary(const FleetManifest& m, const std::string& dir) {
 }
 
 namespace {
-std::string Html(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    switch (c) {
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '&': o += "&amp;"; break;
-      case '"': o += "&quot;"; break;
-      default: o += c;
-    }
-  }
-  return o;
-}
+std::string Html(const std::string& s) { return report::HtmlEscape(s); }
 std::string Num(double v) {
   char b[32];
   std::snprintf(b, sizeof b, "%.6g", v);

@@ -79,19 +79,7 @@ std::string SourceWebDir() {
 #endif
 }
 
-std::string Escape(const std::string& s) {  // HTML text
-  std::string o;
-  for (char c : s) {
-    switch (c) {
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '&': o += "&amp;"; break;
-      case '"': o += "&quot;"; break;
-      default: o += c;
-    }
-  }
-  return o;
-}
+std::string Escape(const std::string& s) { return HtmlEscape(s); }
 
 // Inline <script>/<style> content must not close its element early.
 Status CheckInline(const std::string& text, const std::string& file, const char* tag) {
@@ -427,6 +415,20 @@ Status WriteReport(const std::string& run_dir, const std::string& out_html, cons
   if (!st) return st;
   if (info) *info = std::move(local);
   return {};
+}
+
+std::string HtmlEscape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    switch (c) {
+      case '<': o += "&lt;"; break;
+      case '>': o += "&gt;"; break;
+      case '&': o += "&amp;"; break;
+      case '"': o += "&quot;"; break;
+      default: o += c;
+    }
+  }
+  return o;
 }
 
 }  // namespace sinsid::report

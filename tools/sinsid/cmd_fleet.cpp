@@ -4,7 +4,6 @@
 #include <atomic>
 #include <csignal>
 #include <cstdio>
-#include <ctime>
 #include <filesystem>
 
 #include "commands.hpp"
@@ -22,14 +21,6 @@ extern "C" void OnFleetSigint(int) {
   std::signal(SIGINT, SIG_DFL);
 }
 
-std::string FleetUtcNow() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
 
 struct FleetArgs {
   std::string manifest, out;
@@ -56,7 +47,7 @@ int RunFleet(const FleetArgs& a) {
   // groups fed by rank 0).
   solvers::FleetBatchHooks h;
   h.tool_version = SINSID_VERSION;
-  h.now_utc = FleetUtcNow;
+  h.now_utc = UtcNowSeconds;
   h.stop = &g_fleet_stop;
   h.report = !a.no_report;
   if (mpi.worker()) {

@@ -4,7 +4,6 @@
 #include <chrono>
 #include <csignal>
 #include <cstdio>
-#include <ctime>
 #include <fstream>
 #include <iostream>
 
@@ -31,14 +30,6 @@ extern "C" void OnSigint(int) {
   std::signal(SIGINT, SIG_DFL);
 }
 
-std::string UtcNow() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
 
 }  // namespace
 
@@ -123,7 +114,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
       mpi.SetHooks(&h, q.threads);
       h.tool_version = SINSID_VERSION;
       h.git_hash = SINSID_GIT_HASH;
-      h.started_utc = UtcNow();
+      h.started_utc = UtcNowSeconds();
       h.stop = &g_stop;
       h.note = [](const std::string& n) { std::cerr << n << "\n"; };
       const auto t0 = std::chrono::steady_clock::now();

@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -46,5 +47,15 @@ inline Status ResolvePresetCli(const std::string& preset, const std::string& con
 }
 
 void RegisterAll(CLI::App& app, CommandRegistry& reg);
+
+/// UTC now, RFC 3339 to the second (qa.json's started_utc).
+inline std::string UtcNowSeconds() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
 
 }  // namespace sinsid::cli

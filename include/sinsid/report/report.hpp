@@ -62,6 +62,9 @@ struct ReportInfo {
 /// The web/ folder to use (checks that npm install was run: names the missing file).
 Expected<std::string> FindWebDir(const std::string& override_dir);
 
+/// HTML text escaping (< > & "), for pages that embed names (the fleet index).
+std::string HtmlEscape(const std::string& s);
+
 /// Write the report of `run_dir` (a replay, identify or allan output folder)
 /// to `out_html`. Errors: not a run folder /
 /// missing or malformed files (named, with line and field), drive of another
