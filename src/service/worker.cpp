@@ -340,8 +340,6 @@ int RunWorker(const ServiceOptions& options, int64_t id, const WorkerDistributio
       return res.error().ExitStatus();
     }
     interrupted = res->interrupted;
-    std::ifstream in(fs::path(out) / "fleet-summary.json");
-    qa = json::parse(in, nullptr, false);
   } else if (job.kind == "allan") {
     // `sinsid allan DRIVE.sdrv... -o OUT`: the same library call.
     json req = opts;
@@ -496,10 +494,11 @@ int RunWorker(const ServiceOptions& options, int64_t id, const WorkerDistributio
   if (job.kind == "fleet") {
     for (auto& u : fleet_units) {
       u.erase("config");
-      const fs::path ud = work / "out" / "units" / u["unit"].get<std::string>();
-      json st = json::parse(ReadText((ud / "unit-status.json").string()), nullptr, false);
-      u["status"] = st.is_object() ? st.value("status", "not run") : "not run";
-      if (st.is_object() && st.contains("error")) u["error"] = st["error"];
+      const std::string serial = u["unit"];
+      const fs::path ud = solvers::FleetUnitDir((work / "out").string(), serial);
+      const json st = solvers::ReadFleetUnitStatus((work / "out").string(), serial);
+      u["status"] = st.value("status", "not run");
+      if (st.contains("error")) u["error"] = st["error"];
       if (u["status"] == "ok") {
         fleet_results[u["unit"]] = {json::parse(ReadText((ud / "qa.json").string()), nullptr, false),
                                     ReadText((ud / "calibration.json").string())};
