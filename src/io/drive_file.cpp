@@ -7,12 +7,15 @@
 #include <unistd.h>
 #include <xxhash.h>
 
+#include <algorithm>
 #include <bit>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <memory>
 #include <type_traits>
+
+#include "sinsid/io/summary.hpp"
 
 namespace sinsid::io {
 namespace {
@@ -249,6 +252,9 @@ Status WriteDriveFile(const Drive& drive, const std::string& path, bool overwrit
     h["meta"] = MetadataToJson(drive.meta);
     h["gyro_signal"] = GyroName(drive.imu.gyro_signal);
     h["accel_signal"] = AccelName(drive.imu.accel_signal);
+    // Stored so that a replay's summary does not hash the samples again
+    // (Drive::content_sha256); readers of older files compute it.
+    h["content_sha256"] = DriveContentSha256(drive);
     std::string hs = h.dump();
     // Pad with spaces (valid JSON whitespace) so every section starts 8-byte aligned.
     hs.append((8 - (16 + hs.size()) % 8) % 8, ' ');
@@ -368,6 +374,15 @@ Expected<Drive> ReadDriveFile(const std::string& path, const LoadOptions& opt) {
   d.gnss.resize(g.size());
   for (size_t i = 0; i < g.size(); ++i) d.gnss[i] = FromDisk(g[i]);
   if (Status s = ValidateDrive(d, path, opt); !s) return s.error();
+  // The stored content digest, when present and well formed (64 lower-case
+  // hex digits); anything else is ignored and the digest computed on demand.
+  if (auto it = h.find("content_sha256"); it != h.end() && it->is_string()) {
+    const std::string v = it->get<std::string>();
+    const bool hex = v.size() == 64 && std::all_of(v.begin(), v.end(), [](char ch) {
+                       return (ch >= '0' && ch <= '9') || (ch >= 'a' && ch <= 'f');
+                     });
+    if (hex) d.content_sha256 = v;
+  }
   return d;
 }
 

@@ -69,6 +69,10 @@ nlohmann::json SummaryToJson(const Drive& d, const DriveSummary& s) {
 }
 
 std::string DriveContentSha256(const Drive& d) {
+  return d.content_sha256.empty() ? ComputeDriveContentSha256(d) : d.content_sha256;
+}
+
+std::string ComputeDriveContentSha256(const Drive& d) {
   EVP_MD_CTX* ctx = EVP_MD_CTX_new();
   EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr);
   const std::string meta = MetadataToJson(d.meta).dump();

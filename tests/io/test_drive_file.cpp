@@ -3,9 +3,11 @@
 
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 
 #include "common/test_paths.hpp"
 #include "sinsid/io/drive_file.hpp"
+#include "sinsid/io/summary.hpp"
 
 namespace sinsid::io {
 namespace {
@@ -78,6 +80,42 @@ TEST(DriveFile, RoundTripIsExact) {
   ASSERT_TRUE(e.meta.initial_alignment_position.has_value());
   EXPECT_NEAR(e.meta.initial_alignment_position->lat_rad, 0.97, 1e-15);
   EXPECT_EQ(e.meta.sources.at(0).role, "scenario");
+}
+
+// The header stores the content digest (issue 16: a replay's summary reads it
+// instead of hashing the samples again); it equals the computed one.
+TEST(DriveFile, StoresTheContentDigest) {
+  const auto dir = test::ScratchDir("drive_file_digest");
+  const std::string path = (dir / "d.sdrv").string();
+  const Drive d = SmallDrive(1000, 10);
+  EXPECT_TRUE(d.content_sha256.empty());
+  const std::string computed = ComputeDriveContentSha256(d);
+  EXPECT_EQ(DriveContentSha256(d), computed);
+  ASSERT_TRUE(WriteDriveFile(d, path, false).ok());
+  auto r = ReadDriveFile(path);
+  ASSERT_TRUE(r.ok()) << r.error().ToString();
+  EXPECT_EQ(r->content_sha256, computed);
+  EXPECT_EQ(ComputeDriveContentSha256(*r), computed);
+  // Another content, another digest: the stored one is not a constant.
+  Drive other = SmallDrive(1000, 10);
+  other.imu.records[500].gyro[1] += 1e-9;
+  EXPECT_NE(ComputeDriveContentSha256(other), computed);
+  // Editing the stored digest in the file breaks the trailer checksum.
+  std::string bytes;
+  {
+    std::ifstream in(path, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  const size_t at = bytes.find(computed);
+  ASSERT_NE(at, std::string::npos);
+  bytes[at] = bytes[at] == '0' ? '1' : '0';
+  {
+    std::ofstream out(path, std::ios::binary | std::ios::trunc);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  }
+  auto bad = ReadDriveFile(path);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().ToString().find("checksum"), std::string::npos) << bad.error().ToString();
 }
 
 TEST(DriveFile, RefusesToOverwriteUnlessAsked) {

@@ -133,6 +133,12 @@ struct Drive {
   DriveMetadata meta;
   ImuSeries imu;
   std::vector<GnssEpoch> gnss;
+  /// DriveContentSha256 of this content as read from a drive file's header
+  /// (written there by WriteDriveFile; the file's XXH3 trailer covers the
+  /// header, so it matches the sections that were checked with it). Empty for
+  /// a drive built in memory or read from an older file: then it is computed.
+  /// Code that changes a loaded drive's content must clear it.
+  std::string content_sha256;
 };
 
 }  // namespace sinsid::io

@@ -24,7 +24,11 @@ struct DriveSummary {
 DriveSummary Summarize(const Drive& drive, const LoadOptions& opt = {});
 nlohmann::json SummaryToJson(const Drive& drive, const DriveSummary& s);
 
-/// SHA-256 over the drive's samples and metadata (provenance of replays).
+/// SHA-256 over the drive's samples and metadata (provenance of replays):
+/// drive.content_sha256 when set (stored by the drive file), else computed
+/// (about 0.6 ns per byte: 0.13 s for a 222 MB drive).
 std::string DriveContentSha256(const Drive& drive);
+/// The same digest, always computed from the samples and metadata.
+std::string ComputeDriveContentSha256(const Drive& drive);
 
 }  // namespace sinsid::io
