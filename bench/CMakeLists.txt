@@ -8,5 +8,7 @@ if(bench_srcs)
   sinsid_use_pch(sinsid_bench exe)
 endif()
 if(TARGET sinsid_bench)
-  target_compile_definitions(sinsid_bench PRIVATE SINSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_compile_definitions(sinsid_bench PRIVATE SINSID_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                             SINSID_CLI="$<TARGET_FILE:sinsid>")
+  add_dependencies(sinsid_bench sinsid)  # the CLI cases run it
 endif()

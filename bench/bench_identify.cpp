@@ -4,9 +4,11 @@
 // the whole default workflow of `sinsid identify` (16 parameters).
 #include <benchmark/benchmark.h>
 
+#include <fstream>
 #include <stdexcept>
 
 #include "sinsid/ident/problem.hpp"
+#include "sinsid/replay/replay.hpp"
 #include "sinsid/sim/simulator.hpp"
 #include "sinsid/solvers/workflow.hpp"
 
@@ -103,8 +105,57 @@ void BM_Ident30min_Workflow16(benchmark::State& state) {
   state.counters["replay_cpu_share_of_2_cores"] = wall_s > 0 ? replay_s / (2.0 * wall_s) : 0.0;
 }
 
+// The five-drive set of issue 16: datasets/bench/car-30min-100hz.json with
+// seeds 1-5 (5 x 1836 s at 100 Hz, 2.55 h), as `sinsid simulate --seed K`
+// makes it; the default workflow (solvers::Identify, 2 threads) over
+// gm,biases,scale_factors (16 parameters) from the demo's mis-tuned start,
+// with forward (arg 0, the default) or central (arg 1) differences.
+const std::vector<io::Drive>& FiveDrives() {
+  static const std::vector<io::Drive> v = [] {
+    std::vector<io::Drive> out;
+    for (uint64_t seed = 1; seed <= 5; ++seed) {
+      auto sc = sim::LoadScenarioFile(std::string(SINSID_SOURCE_DIR) + "/datasets/bench/car-30min-100hz.json");
+      if (!sc) throw std::runtime_error(sc.error().ToString());
+      sc->seed = seed;
+      auto r = sim::Simulate(*sc);
+      if (!r) throw std::runtime_error(r.error().ToString());
+      out.push_back(std::move(r->drive));
+    }
+    return out;
+  }();
+  return v;
+}
+
+void BM_IdentFiveDrives_Workflow16(benchmark::State& state) {
+  std::ifstream in(std::string(SINSID_SOURCE_DIR) + "/datasets/demo/replay-config-mistuned.json");
+  auto c = replay::ReplayConfigFromJson(nlohmann::json::parse(in), "mistuned");
+  if (!c) throw std::runtime_error(c.error().ToString());
+  std::vector<ident::DriveCase> cases;
+  for (size_t k = 0; k < FiveDrives().size(); ++k) {
+    cases.push_back({"car" + std::to_string(k + 1), &FiveDrives()[k], *c, nullptr});
+  }
+  solvers::IdentifyOptions o;
+  o.differences = state.range(0) == 0 ? ident::Differences::kForward : ident::Differences::kCentral;
+  o.objective_options.threads = 2;
+  double replay_s = 0, wall_s = 0;
+  int64_t evals = 0;
+  for (auto _ : state) {
+    auto r = solvers::Identify(cases, {}, Default16(*c), o);
+    if (!r) {
+      state.SkipWithError(r.error().ToString().c_str());
+      break;
+    }
+    replay_s += r->replay_s;
+    wall_s += r->wall_s;
+    evals += r->evaluations;
+  }
+  state.counters["evaluations"] = benchmark::Counter(static_cast<double>(evals), benchmark::Counter::kAvgIterations);
+  state.counters["replay_cpu_share_of_2_cores"] = wall_s > 0 ? replay_s / (2.0 * wall_s) : 0.0;
+}
+
 }  // namespace
 
+BENCHMARK(BM_IdentFiveDrives_Workflow16)->ArgName("central")->Arg(0)->Arg(1)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
 BENCHMARK(BM_Ident30min_ObjectiveEvaluation)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK(BM_Ident30min_Jacobian16)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(2);
 BENCHMARK(BM_Ident30min_Workflow16)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(1);

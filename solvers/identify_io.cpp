@@ -113,8 +113,10 @@ nlohmann::json QaJson(const IdentifyResult& r, const IdentifyOptions& o, const O
   }
   j["correlation"] = {{"names", names}, {"matrix", C}};
   j["posterior"] = {
-      {"information", "Laplace approximation at the written calibration: expected Fisher information of the innovation "
-                      "likelihood (central differences, gate decisions frozen) plus the prior information"},
+      {"information", std::string("Laplace approximation at the written calibration: expected Fisher information of the "
+                                  "innovation likelihood (") +
+                          ident::ToString(o.differences) + " differences, gate decisions frozen) plus the prior information"},
+      {"differences", ident::ToString(o.differences)},
       {"held_parameters", "written at their factory values with their prior sigma; marginalized in the covariance of "
                           "the others (their uncertainty is in the sigma of every parameter they correlate with)"},
       {"rule", "updated when information_gain = prior sigma / posterior sigma >= min_information_gain and the "

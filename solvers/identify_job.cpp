@@ -72,6 +72,7 @@ Expected<IdentifyRequest> IdentifyRequestFromJson(const nlohmann::json& j, const
     else if (k == "restarts") s = num_i(&r.restarts);
     else if (k == "max-time") s = num(&r.max_time_s);
     else if (k == "min-gain") s = num(&r.min_gain);
+    else if (k == "differences") s = str(&r.differences);
     else if (k == "output") s = str(&r.output);
     else if (k == "force") {
       if (!v.is_boolean()) return bad(k, "expected true or false");
@@ -94,7 +95,8 @@ nlohmann::json ToJson(const IdentifyRequest& r) {
           {"max-iterations", r.max_iterations}, {"max-evals", r.max_evals},
           {"threads", r.threads},        {"starts", r.starts},
           {"restarts", r.restarts},      {"max-time", r.max_time_s},
-          {"min-gain", r.min_gain},      {"output", r.output},
+          {"min-gain", r.min_gain},      {"differences", r.differences},
+          {"output", r.output},
           {"force", r.force}};
 }
 
@@ -111,6 +113,7 @@ Status ValidateIdentifyRequest(const IdentifyRequest& r) {
   if (!(r.max_time_s > 0)) return bad("max-time", "expected > 0 s");
   if (!(r.min_gain > 0) || !std::isfinite(r.min_gain)) return bad("min-gain", "expected a finite number > 0");
   if (r.loss != "none" && r.loss != "huber" && r.loss != "cauchy") return bad("loss", "expected none, huber or cauchy");
+  if (!ident::DifferencesFromString(r.differences)) return bad("differences", "expected forward or central");
   if (!ident::ObjectiveKindFromString(r.objective)) return bad("objective", "expected likelihood, outage or residuals");
   if (r.solver != "auto" && r.solver != "ceres") {
     const auto algs = NloptAlgorithms();
@@ -230,6 +233,9 @@ Expected<IdentifyJob> RunIdentifyJob(const IdentifyRequest& a, const IdentifyJob
   o.objective = *kind;
   o.max_rounds = a.max_rounds;
   o.min_information_gain = a.min_gain;
+  auto diff = ident::DifferencesFromString(a.differences);
+  if (!diff) return diff.error();
+  o.differences = *diff;
   o.objective_options.threads = std::max(1, a.threads);
   o.ceres.max_iterations = a.max_iterations;
   o.ceres.max_time_s = a.max_time_s;

@@ -101,6 +101,7 @@ Expected<SolveResult> RunStage(const Problem& p, const std::string& solver, cons
   if (solver == "ceres") {
     CeresOptions c = o.ceres;
     c.covariance = false;  // the workflow's posterior replaces it
+    c.differences = o.differences;
     c.stop = o.stop;
     if (o.progress) c.progress = [&](const std::string&, const TraceEntry& t) { o.progress(stage + "/ceres", t); };
     return SolveWithCeres(p, u0, c);
@@ -159,9 +160,14 @@ Status RestrictedLikelihoodStep(const Problem& full, const Eigen::VectorXd& u, c
     if (!at.ok) return Error{ErrorCode::kNumerical, "identify", 0, "restricted likelihood", at.error};
     sp->FreezeGate(at);
     Eigen::MatrixXd J;
-    std::vector<ident::Evaluation> plus, minus;
+    std::vector<ident::Evaluation> plus, minus;  // minus stays empty for forward differences
     Eigen::VectorXd h;
-    if (Status s = sp->Jacobian(ub, o.posterior_step, &J, &plus, &minus, &h); !s) return s;
+    if (Status s = o.differences == ident::Differences::kForward
+                       ? sp->ForwardJacobian(ub, o.posterior_step, at, &J, &plus, &h)
+                       : sp->Jacobian(ub, o.posterior_step, &J, &plus, &minus, &h);
+        !s) {
+      return s;
+    }
     const Eigen::MatrixXd Ib = ident::LikelihoodFisherInformation(*sp, at, plus, minus, h);
     *sub_evals += sp->evaluations();
     const Eigen::LLT<Eigen::MatrixXd> llt(0.5 * (Ib + Ib.transpose()));
@@ -314,10 +320,15 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
     const ident::Evaluation at = full->Evaluate(u, true);
     if (!at.ok) return Error{ErrorCode::kNumerical, "identify", 0, "posterior", at.error};
     Eigen::MatrixXd J;
-    std::vector<ident::Evaluation> plus, minus;
+    std::vector<ident::Evaluation> plus, minus;  // minus stays empty for forward differences
     Eigen::VectorXd h;
     full->FreezeGate(at);  // derivatives of the smooth model: gate decisions held fixed
-    if (Status s = full->Jacobian(u, o.posterior_step, &J, &plus, &minus, &h); !s) return s.error();
+    if (Status s = o.differences == ident::Differences::kForward
+                       ? full->ForwardJacobian(u, o.posterior_step, at, &J, &plus, &h)
+                       : full->Jacobian(u, o.posterior_step, &J, &plus, &minus, &h);
+        !s) {
+      return s.error();
+    }
     Eigen::MatrixXd scores;
     const Eigen::MatrixXd info = ident::LikelihoodFisherInformation(*full, at, plus, minus, h, o.hac_lag_epochs,
                                                                     o.robust_covariance ? &scores : nullptr);

@@ -23,7 +23,8 @@ using ident::Problem;
 
 class SharedEvaluation {
  public:
-  SharedEvaluation(const Problem& p, double step) : p_(p), step_(step) {}
+  SharedEvaluation(const Problem& p, double step, ident::Differences differences)
+      : p_(p), step_(step), differences_(differences) {}
 
   /// Residuals (and the Jacobian if want_J) at u; false if the replay failed.
   bool Get(const double* u, bool want_J, const Eigen::VectorXd** r, const Eigen::MatrixXd** J) {
@@ -34,17 +35,17 @@ class SharedEvaluation {
     if (!same) {
       u_ = um;
       has_r_ = has_J_ = false;
-      ident::Evaluation e = p_.Evaluate(u_);
-      ok_ = e.ok;
-      r_ = std::move(e.residuals);
+      base_ = p_.Evaluate(u_);
+      ok_ = base_.ok;
       has_r_ = true;
-      if (ok_ && e.objective < best_objective_) best_objective_ = e.objective, best_u_ = u_;
+      if (ok_ && base_.objective < best_objective_) best_objective_ = base_.objective, best_u_ = u_;
     }
     if (ok_ && want_J && !has_J_) {
-      ok_ = static_cast<bool>(p_.Jacobian(u_, step_, &J_));
+      ok_ = differences_ == ident::Differences::kForward ? static_cast<bool>(p_.ForwardJacobian(u_, step_, base_, &J_))
+                                                         : static_cast<bool>(p_.Jacobian(u_, step_, &J_));
       has_J_ = ok_;
     }
-    *r = &r_;
+    *r = &base_.residuals;
     *J = has_J_ ? &J_ : nullptr;
     return ok_;
   }
@@ -54,8 +55,10 @@ class SharedEvaluation {
  private:
   const Problem& p_;
   const double step_;
+  const ident::Differences differences_;
   std::mutex mu_;
-  Eigen::VectorXd u_, r_, best_u_;
+  ident::Evaluation base_;  // at u_
+  Eigen::VectorXd u_, best_u_;
   Eigen::MatrixXd J_;
   bool has_r_ = false, has_J_ = false, ok_ = false;
   double best_objective_ = std::numeric_limits<double>::infinity();
@@ -140,10 +143,11 @@ Expected<SolveResult> SolveWithCeres(const Problem& problem, const Eigen::Vector
                  {"function_tolerance", opt.function_tolerance}, {"function_tolerance_abs", opt.function_tolerance_abs},
                  {"parameter_tolerance", opt.parameter_tolerance},
                  {"gradient_tolerance", opt.gradient_tolerance}, {"jacobian", "central_differences_parallel"},
-                 {"jacobian_step", opt.jacobian_step}, {"max_time_s", opt.max_time_s}};
+                 {"jacobian_step", opt.jacobian_step}, {"differences", ident::ToString(opt.differences)},
+                 {"max_time_s", opt.max_time_s}};
 
   Eigen::VectorXd x = u0;
-  SharedEvaluation shared(problem, opt.jacobian_step);
+  SharedEvaluation shared(problem, opt.jacobian_step, opt.differences);
   ceres::Problem::Options po;
   po.cost_function_ownership = ceres::TAKE_OWNERSHIP;
   po.loss_function_ownership = ceres::TAKE_OWNERSHIP;

@@ -31,6 +31,14 @@ const char* ToString(ObjectiveKind k) {
   return "?";
 }
 
+const char* ToString(Differences d) { return d == Differences::kForward ? "forward" : "central"; }
+
+Expected<Differences> DifferencesFromString(const std::string& s) {
+  if (s == "forward") return Differences::kForward;
+  if (s == "central") return Differences::kCentral;
+  return Error{ErrorCode::kBadUsage, "differences", 0, s, "unknown finite differences (forward, central)"};
+}
+
 Expected<ObjectiveKind> ObjectiveKindFromString(const std::string& s) {
   if (s == "innovation_likelihood" || s == "likelihood") return ObjectiveKind::kInnovationLikelihood;
   if (s == "outage_prediction" || s == "outage") return ObjectiveKind::kOutagePrediction;
@@ -150,7 +158,7 @@ void Problem::Rebase(const Eigen::VectorXd& u) {
   for (size_t d = 0; d < drives_.size(); ++d) drives_[d].config = ConfigAt(u, static_cast<int>(d));
 }
 
-DrivePart EvaluateDrive(const DriveTask& task, const ObjectiveOptions& options) {
+DrivePart EvaluateDrive(const DriveTask& task, const ObjectiveOptions& options, const replay::ReplayExecution& execution) {
   const auto t0 = std::chrono::steady_clock::now();
   DrivePart part;
   const int G = static_cast<int>(task.data->gnss.size());
@@ -161,7 +169,7 @@ DrivePart EvaluateDrive(const DriveTask& task, const ObjectiveOptions& options) 
   const bool outage = options.kind != ObjectiveKind::kInnovationLikelihood;
   replay::ReplayConfig cfg = task.config;
   cfg.record_series = false;
-  auto r = replay::Replay(*task.data, cfg, task.reference);
+  auto r = replay::Replay(*task.data, cfg, task.reference, execution);
   if (!r) {
     part.error = r.error().ToString();
     part.replay_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -215,7 +223,8 @@ std::vector<DrivePart> EvaluateDrives(const std::vector<DriveTask>& tasks, const
   std::vector<DrivePart> parts(tasks.size());
   const int T = std::max(1, std::min<int>(options.threads, static_cast<int>(tasks.size())));
   if (T == 1) {
-    for (size_t k = 0; k < tasks.size(); ++k) parts[k] = EvaluateDrive(tasks[k], options);
+    const replay::ReplayExecution ex{.primary_thread = options.threads >= 2 && tasks.size() == 1};
+    for (size_t k = 0; k < tasks.size(); ++k) parts[k] = EvaluateDrive(tasks[k], options, ex);
     return parts;
   }
   // Static partition; each part depends only on its own task.
@@ -369,10 +378,66 @@ Status Problem::Jacobian(const Eigen::VectorXd& u, double step, Eigen::MatrixXd*
   return {};
 }
 
+Status Problem::ForwardJacobian(const Eigen::VectorXd& u, double step, const Evaluation& at, Eigen::MatrixXd* J,
+                                std::vector<Evaluation>* plus, Eigen::VectorXd* h_out) const {
+  const int n = num_parameters();
+  if (!at.ok) return Error{ErrorCode::kNumerical, "identify", 0, "jacobian", "replay failed at the base point: " + at.error};
+  if (at.residuals.size() != num_residuals_ || (plus != nullptr && at.slots.size() != 2 * static_cast<size_t>(num_innov_groups_))) {
+    return Error{ErrorCode::kBadUsage, "identify", 0, "jacobian", "base evaluation of the wrong size (slots needed)"};
+  }
+  const Eigen::VectorXd lo = LowerBounds(), hi = UpperBounds();
+  std::vector<Eigen::VectorXd> pts;
+  std::vector<int> only;
+  pts.reserve(static_cast<size_t>(n));
+  Eigen::VectorXd h(n);
+  for (int i = 0; i < n; ++i) {
+    const double h0 = step * std::max(1.0, std::abs(u[i]));
+    // Forward where there is room, else backward; shrunk (as in Jacobian) if neither side has it.
+    if (hi[i] - u[i] >= h0) h[i] = h0;
+    else if (u[i] - lo[i] >= h0) h[i] = -h0;
+    else h[i] = hi[i] - u[i] >= u[i] - lo[i] ? std::max(hi[i] - u[i], 1e-3 * h0) : -std::max(u[i] - lo[i], 1e-3 * h0);
+    Eigen::VectorXd a = u;
+    a[i] += h[i];
+    pts.push_back(std::move(a));
+    only.push_back(coords_[i].drive);  // a per-drive coordinate moves only its drive
+  }
+  std::vector<Evaluation> ev = EvaluateMany(pts, plus != nullptr, only);
+  J->resize(num_residuals_, n);
+  for (int i = 0; i < n; ++i) {
+    const Evaluation& a = ev[static_cast<size_t>(i)];
+    if (!a.ok) {
+      return Error{ErrorCode::kNumerical, "identify", 0, coords_[i].label, "replay failed while differentiating: " + a.error};
+    }
+    if (coords_[i].drive < 0) {
+      J->col(i) = (a.residuals - at.residuals) / h[i];
+    } else {
+      // A partial evaluation leaves the other drives' rows at 0: their
+      // derivative is exactly 0, not -r(u) / h.
+      J->col(i).setZero();
+      const int d = coords_[i].drive;
+      const Eigen::Index G = static_cast<Eigen::Index>(drives_[d].drive->gnss.size());
+      const Eigen::Index r0 = kRowsPerEpoch * static_cast<Eigen::Index>(gnss_offset_[d]);
+      J->col(i).segment(r0, kRowsPerEpoch * G) =
+          (a.residuals.segment(r0, kRowsPerEpoch * G) - at.residuals.segment(r0, kRowsPerEpoch * G)) / h[i];
+      const Eigen::Index pr = kRowsPerEpoch * static_cast<Eigen::Index>(num_innov_groups_);
+      J->col(i).tail(num_residuals_ - pr) = (a.residuals.tail(num_residuals_ - pr) - at.residuals.tail(num_residuals_ - pr)) / h[i];
+    }
+  }
+  if (plus != nullptr) *plus = std::move(ev);
+  if (h_out) *h_out = h;
+  return {};
+}
+
 Eigen::MatrixXd LikelihoodFisherInformation(const Problem& p, const Evaluation& at, const std::vector<Evaluation>& plus,
                                             const std::vector<Evaluation>& minus, const Eigen::VectorXd& h,
                                             int hac_lag_epochs, Eigen::MatrixXd* score_covariance) {
   const int n = p.num_parameters();
+  // Forward differences (ForwardJacobian) when no minus evaluations are given:
+  // the base point takes their place and the quotient is over h, not 2h.
+  const bool forward = minus.empty();
+  const std::vector<Evaluation>& lower = forward ? plus : minus;  // not read when forward
+  auto lower_slot = [&](int i, size_t k) -> const SlotObservation& { return forward ? at.slots[k] : lower[i].slots[k]; };
+  const double span = forward ? 1.0 : 2.0;
   Eigen::MatrixXd I = Eigen::MatrixXd::Zero(n, n);
   // Score of each GNSS epoch (position + velocity slot), for the sandwich.
   Eigen::MatrixXd scores;
@@ -387,7 +452,7 @@ Eigen::MatrixXd LikelihoodFisherInformation(const Problem& p, const Evaluation& 
     const int slot_drive = p.SlotDrive(k);
     auto moves = [&](int i) { return p.coordinates()[i].drive < 0 || p.coordinates()[i].drive == slot_drive; };
     bool all = true;
-    for (int i = 0; i < n && all; ++i) all = !moves(i) || (plus[i].slots[k].present && minus[i].slots[k].present);
+    for (int i = 0; i < n && all; ++i) all = !moves(i) || (plus[i].slots[k].present && lower_slot(i, k).present);
     if (!all) continue;  // slot gated differently at a perturbed point: left out
     const Eigen::LLT<Mat3> llt(at.slots[k].S);
     if (llt.info() != Eigen::Success) continue;
@@ -397,8 +462,8 @@ Eigen::MatrixXd LikelihoodFisherInformation(const Problem& p, const Evaluation& 
         SinvdS[i].setZero();
         continue;
       }
-      dnu[i] = (plus[i].slots[k].nu - minus[i].slots[k].nu) / (2.0 * h[i]);
-      SinvdS[i] = llt.solve(Mat3((plus[i].slots[k].S - minus[i].slots[k].S) / (2.0 * h[i])));
+      dnu[i] = (plus[i].slots[k].nu - lower_slot(i, k).nu) / (span * h[i]);
+      SinvdS[i] = llt.solve(Mat3((plus[i].slots[k].S - lower_slot(i, k).S) / (span * h[i])));
     }
     if (score_covariance != nullptr) {
       // s_i = -d/du_i (nu' S^-1 nu + ln det S) / 2

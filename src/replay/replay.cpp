@@ -2,9 +2,11 @@
 #include "sinsid/replay/replay.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <optional>
+#include <thread>
 
 #include "sinsid/align/align.hpp"
 #include "sinsid/earth/earth.hpp"
@@ -142,8 +144,99 @@ double HorizontalError2_m2(const earth::Ellipsoid& ell, const ins::NavState& st,
   return de * de + dn * dn;
 }
 
+// Primary processing on its own thread (ReplayExecution::primary_thread): a
+// ring of kRing increments (512 kB, cache-resident), filled in order; each
+// side publishes its count every kBatch increments and sleeps (futex) only
+// when the ring is empty or full. The navigation reads the same increments
+// in the same order as inline.
+class PrimaryPipeline {
+ public:
+  static constexpr size_t kRing = 8192, kBatch = 256;
+  static constexpr size_t kDone = size_t{1} << 63;
+
+  PrimaryPipeline(sensor::PrimaryProcessor* pp, const io::Drive& d) : ring_(kRing) {
+    worker_ = std::thread([this, pp, &d] { Produce(pp, d); });
+  }
+  ~PrimaryPipeline() { Join(); }
+  PrimaryPipeline(const PrimaryPipeline&) = delete;
+  PrimaryPipeline& operator=(const PrimaryPipeline&) = delete;
+
+  /// The next increment; false at the end.
+  bool Next(ins::ImuIncrement* inc) {
+    while (k_ >= avail_) {
+      const size_t v = produced_.load(std::memory_order_acquire);
+      avail_ = v & ~kDone;
+      if (k_ < avail_) break;
+      if ((v & kDone) != 0) return false;
+      Release();  // all read so far: let the producer refill
+      produced_.wait(v, std::memory_order_acquire);
+    }
+    *inc = ring_[k_ % kRing];
+    ++k_;
+    if (k_ % kBatch == 0) Release();
+    return true;
+  }
+  /// Stops the producer (early return) and waits for it; after this the
+  /// processor's fault log may be read.
+  void Join() {
+    stop_.store(true, std::memory_order_relaxed);
+    consumed_.store(kDone, std::memory_order_release);  // a producer waiting for room wakes and sees stop
+    consumed_.notify_one();
+    if (worker_.joinable()) worker_.join();
+  }
+
+ private:
+  void Release() {
+    if (k_ == released_) return;
+    released_ = k_;
+    consumed_.store(k_, std::memory_order_release);
+    consumed_.notify_one();
+  }
+  void Produce(sensor::PrimaryProcessor* pp, const io::Drive& d) {
+    const auto& recs = d.imu.records;
+    const bool has_t = !d.imu.temperature.empty(), has_st = !d.imu.status.empty();
+    sensor::NavIncrement ni;
+    ins::ImuIncrement* const ring = ring_.data();  // locals: no cache line shared with the consumer's fields
+    size_t k = 0, room_until = kRing;              // slots below room_until are free to write
+    auto put = [&]() -> bool {
+      while (k >= room_until) {
+        const size_t c = consumed_.load(std::memory_order_acquire);
+        if (c == kDone || stop_.load(std::memory_order_relaxed)) return false;
+        room_until = c + kRing;
+        if (k < room_until) break;
+        produced_.store(k, std::memory_order_release);  // everything written so far is visible
+        produced_.notify_one();
+        consumed_.wait(c, std::memory_order_acquire);
+      }
+      ring[k % kRing] = ni.increment;
+      ++k;
+      if (k % kBatch == 0) {
+        produced_.store(k, std::memory_order_release);
+        produced_.notify_one();
+      }
+      return true;
+    };
+    bool ok = true;
+    for (size_t i = 0; i < recs.size() && ok; ++i) {
+      if (pp->Push(recs[i], has_t ? &d.imu.temperature[i] : nullptr, has_st ? d.imu.status[i] : uint16_t{0}, &ni)) ok = put();
+    }
+    if (ok && pp->Flush(&ni)) put();
+    produced_.store(k | kDone, std::memory_order_release);
+    produced_.notify_one();
+  }
+
+  // Consumer, shared, and producer fields on separate cache lines (no false sharing).
+  std::vector<ins::ImuIncrement> ring_;
+  size_t k_ = 0, avail_ = 0, released_ = 0;
+  alignas(64) std::atomic<size_t> produced_{0};
+  alignas(64) std::atomic<size_t> consumed_{0};
+  alignas(64) std::atomic<bool> stop_{false};
+  alignas(64) std::thread worker_;
+};
+
 template <int N>
-Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory* ref, ReplayResult* out) {
+Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory* ref, const ReplayExecution& ex,
+           ReplayResult* out) {
   using Kf = filter::EskfT<N>;
   using L = typename Kf::Layout;
   const earth::Ellipsoid ell = earth::Ellipsoid::Wgs84();
@@ -660,16 +753,29 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     return {};
   };
 
+  // The increments of primary processing, inline or from its thread.
+  std::optional<PrimaryPipeline> pipeline;
+  if (ex.primary_thread) pipeline.emplace(&*pp, d);
   sensor::NavIncrement ni;
-  for (size_t i = 0; i <= recs.size(); ++i) {
-    bool have = false;
-    if (i < recs.size()) {
-      have = pp->Push(recs[i], has_t ? &d.imu.temperature[i] : nullptr, has_st ? d.imu.status[i] : uint16_t{0}, &ni);
-    } else {
-      have = pp->Flush(&ni);
+  size_t next_rec = 0;
+  bool flushed = false;
+  auto next_increment = [&](ins::ImuIncrement* inc) -> bool {
+    if (pipeline) return pipeline->Next(inc);
+    while (next_rec < recs.size()) {
+      const size_t i = next_rec++;
+      if (pp->Push(recs[i], has_t ? &d.imu.temperature[i] : nullptr, has_st ? d.imu.status[i] : uint16_t{0}, &ni)) {
+        *inc = ni.increment;
+        return true;
+      }
     }
-    if (!have) continue;
-    ins::ImuIncrement inc = ni.increment;
+    if (flushed) return false;
+    flushed = true;
+    if (!pp->Flush(&ni)) return false;
+    *inc = ni.increment;
+    return true;
+  };
+  ins::ImuIncrement inc;
+  while (next_increment(&inc)) {
     if (inc.dt_s <= 0) continue;
     const TimeNs t = inc.t_ns;
     if (t <= tm.coarse_ns) continue;  // before the timing diagram starts
@@ -780,6 +886,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     }
     nav_step(inc);
   }
+  if (pipeline) pipeline->Join();
   if (phase == Phase::kSearch) {  // the drive ended inside the search window
     if (Status s = finish_search(); !s) return s;
   }
@@ -906,16 +1013,21 @@ bool ReplayConfig::IsValid(std::string* why) const {
 
 Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config,
                               const ReferenceTrajectory* reference) {
+  return Replay(drive, config, reference, ReplayExecution{});
+}
+
+Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config, const ReferenceTrajectory* reference,
+                              const ReplayExecution& execution) {
   std::string why;
   if (!config.IsValid(&why)) return Error{ErrorCode::kBadUsage, "config", 0, why, "invalid value"};
   if (drive.imu.records.size() < 2) return BadInput(drive.meta.name, 0, "imu", "drive has no IMU data");
   ReplayResult r;
   Status s;
   switch (config.states) {
-    case 15: s = Run<15>(drive, config, reference, &r); break;
-    case 21: s = Run<21>(drive, config, reference, &r); break;
-    case 33: s = Run<33>(drive, config, reference, &r); break;
-    default: s = Run<36>(drive, config, reference, &r); break;
+    case 15: s = Run<15>(drive, config, reference, execution, &r); break;
+    case 21: s = Run<21>(drive, config, reference, execution, &r); break;
+    case 33: s = Run<33>(drive, config, reference, execution, &r); break;
+    default: s = Run<36>(drive, config, reference, execution, &r); break;
   }
   if (!s) return s.error();
   return r;

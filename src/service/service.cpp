@@ -223,7 +223,7 @@ bool IsFinished(const std::string& state) { return state == "succeeded" || state
 const std::set<std::string>& IdentifyOptionKeys() {
   static const std::set<std::string> k = {"params", "priors", "param-config", "solver", "objective", "loss",
                                           "max-rounds", "max-iterations", "max-evals", "threads", "starts",
-                                          "restarts", "max-time", "min-gain", "preset", "report"};
+                                          "restarts", "max-time", "min-gain", "differences", "preset", "report"};
   return k;
 }
 const std::set<std::string>& JobKinds() {
@@ -236,7 +236,7 @@ std::string JoinKinds() { return "identify, fleet, replay, report, allan or cali
 const std::set<std::string>& FleetOptionKeys() {
   static const std::set<std::string> k = {"params", "priors", "param-config", "solver", "objective", "loss",
                                           "max-rounds", "max-iterations", "max-evals", "threads", "starts",
-                                          "restarts", "max-time", "min-gain", "preset", "report", "ranks-per-unit"};
+                                          "restarts", "max-time", "min-gain", "differences", "preset", "report", "ranks-per-unit"};
   return k;
 }
 /// allan of static drives (the .sdrv inputs are the job's drives).

@@ -171,6 +171,75 @@ TEST(IdentProblem, CentralDifferencesAgreeWithForwardDifferences) {
   EXPECT_LT((fwd - J.col(0)).norm(), 0.05 * J.col(0).norm());
 }
 
+// Forward differences (issue 16) against central ones, on the replay: the
+// Jacobian columns of a GNSS noise scale (log), a scale factor and a turn-on
+// bias, and the Fisher-information posterior sigmas built from them. A
+// per-drive coordinate leaves the other drive's rows exactly 0. Frozen gate:
+// the base point replayed again under it gives the same residuals.
+TEST(IdentProblem, ForwardDifferencesAgreeWithCentralOnesAndHalveTheReplays) {
+  replay::ReplayConfig c = test::ConfigFor();
+  c.filter.gnss.sigma_scale = 1.5;
+  const std::vector<std::string> names = {"gnss.all.sigma_scale", "gyro.z.scale_factor_ppm",
+                                          "gyro.z.turn_on_bias_deg_per_h"};
+  Problem p = Make(names, ObjectiveKind::kInnovationLikelihood, c);
+  const Eigen::VectorXd u = p.StartPoint();
+  const Evaluation at = p.Evaluate(u, true);
+  ASSERT_TRUE(at.ok) << at.error;
+  p.FreezeGate(at);
+  const Evaluation again = p.Evaluate(u, true);
+  EXPECT_EQ(0, std::memcmp(again.residuals.data(), at.residuals.data(), sizeof(double) * at.residuals.size()));
+  Eigen::MatrixXd Jc, Jf;
+  std::vector<Evaluation> plus_c, minus_c, plus_f;
+  Eigen::VectorXd hc, hf;
+  const int64_t e0 = p.evaluations();
+  ASSERT_TRUE(p.Jacobian(u, 1e-2, &Jc, &plus_c, &minus_c, &hc).ok());
+  const int64_t e1 = p.evaluations();
+  ASSERT_TRUE(p.ForwardJacobian(u, 1e-2, at, &Jf, &plus_f, &hf).ok());
+  const int64_t e2 = p.evaluations();
+  EXPECT_EQ(e1 - e0, 6);
+  EXPECT_EQ(e2 - e1, 3);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(hf[i], hc[i]) << names[i];  // same step, forward (room above)
+    const double rel = (Jf.col(i) - Jc.col(i)).norm() / Jc.col(i).norm();
+    RecordProperty("jacobian_rel_diff_" + std::to_string(i), std::to_string(rel));
+    EXPECT_LT(rel, 0.05) << names[i];
+  }
+  const Posterior pc = MakePosterior(p, u, LikelihoodFisherInformation(p, at, plus_c, minus_c, hc), {});
+  const Posterior pf = MakePosterior(p, u, LikelihoodFisherInformation(p, at, plus_f, {}, hf), {});
+  for (int i = 0; i < 3; ++i) {
+    RecordProperty("sigma_ratio_" + std::to_string(i), std::to_string(pf.sigma[i] / pc.sigma[i]));
+    EXPECT_NEAR(pf.sigma[i] / pc.sigma[i], 1.0, 0.03) << names[i];
+  }
+  p.Unfreeze();
+  // At the upper bound the step turns backward.
+  Eigen::VectorXd ub = u;
+  ub[1] = p.UpperBounds()[1];
+  const Evaluation at_b = p.Evaluate(ub);
+  ASSERT_TRUE(p.ForwardJacobian(ub, 1e-2, at_b, &Jf, nullptr, &hf).ok());
+  EXPECT_LT(hf[1], 0.0);
+  EXPECT_GT(hf[0], 0.0);
+
+  // Per-drive coordinate over two drives: the other drive's rows stay 0.
+  auto bp = BindParameters({"gyro.z.turn_on_bias_deg_per_h:per_drive"}, c);
+  ASSERT_TRUE(bp.ok()) << bp.error().ToString();
+  ObjectiveOptions oo;
+  oo.threads = 2;
+  DriveCase second = Case(c);
+  second.name = "sim2";
+  auto two = Problem::Create({Case(c), second}, *bp, oo);
+  ASSERT_TRUE(two.ok()) << two.error().ToString();
+  ASSERT_EQ(two->num_parameters(), 2);
+  const Eigen::VectorXd u2 = two->StartPoint();
+  const Evaluation at2 = two->Evaluate(u2);
+  Eigen::MatrixXd J2c, J2f;
+  ASSERT_TRUE(two->Jacobian(u2, 1e-2, &J2c).ok());
+  ASSERT_TRUE(two->ForwardJacobian(u2, 1e-2, at2, &J2f).ok());
+  const Eigen::Index half = (J2f.rows() - 2) / 2;  // 14 rows per epoch per drive, then 2 prior rows
+  EXPECT_EQ(J2f.col(0).segment(half, half).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ(J2f.col(1).head(half).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_LT((J2f - J2c).norm(), 0.05 * J2c.norm());
+}
+
 // Without priors, only the sum of two coordinates is observed (information
 // [[4, 4], [4, 4]]): both lie in the singular direction and get +inf, never
 // a number. With the default priors (BindParameters: 1000 ppm, i.e. 10 solver
@@ -453,7 +522,9 @@ TEST(IdentWorkflow, ReportedSigmasAreThoseOfAFreshPosteriorAtTheWrittenCalibrati
   Eigen::MatrixXd J;
   std::vector<Evaluation> plus, minus;
   Eigen::VectorXd h;
-  ASSERT_TRUE(fresh->Jacobian(u, o.posterior_step, &J, &plus, &minus, &h).ok());
+  // The workflow's scheme (forward by default: minus stays empty).
+  ASSERT_EQ(o.differences, Differences::kForward);
+  ASSERT_TRUE(fresh->ForwardJacobian(u, o.posterior_step, at, &J, &plus, &h).ok());
   const Posterior post =
       MakePosterior(*fresh, u, LikelihoodFisherInformation(*fresh, at, plus, minus, h), {false, false, true});
   for (int i = 0; i < 3; ++i) {

@@ -100,6 +100,52 @@ TEST(Replay, IdenticalAcrossRunsAndThreads) {
   EXPECT_TRUE(SameNav(*a, *t2));
 }
 
+// ReplayExecution::primary_thread changes how, never what: primary processing
+// on its own thread (ring of increments) gives the same bits as inline, for
+// every state count, with faults and outages, also when run concurrently.
+TEST(Replay, PrimaryThreadGivesTheSameBits) {
+  const auto& s = Sim2();
+  for (int states : {15, 21, 33}) {
+    ReplayConfig c = test::ConfigFor();
+    c.states = states;
+    c.outage_every_period_s = 60, c.outage_every_length_s = 20;
+    auto inline_r = Replay(s.drive, c);
+    auto piped = Replay(s.drive, c, nullptr, ReplayExecution{.primary_thread = true});
+    ASSERT_TRUE(inline_r.ok() && piped.ok()) << states;
+    EXPECT_TRUE(SameNav(*inline_r, *piped)) << states;
+    ASSERT_EQ(inline_r->innovations.size(), piped->innovations.size());
+    for (size_t k = 0; k < inline_r->innovations.size(); ++k) {
+      EXPECT_EQ(0, std::memcmp(inline_r->innovations[k].nu.data(), piped->innovations[k].nu.data(), sizeof(Vec3)));
+    }
+    ASSERT_EQ(inline_r->sensor_estimates.size(), piped->sensor_estimates.size());
+    EXPECT_EQ(inline_r->faults.size(), piped->faults.size());
+    EXPECT_EQ(inline_r->outage_ds_rms_m, piped->outage_ds_rms_m);
+    EXPECT_EQ(inline_r->nav_epochs, piped->nav_epochs);
+  }
+  // Two piped replays at once (four threads on the shared const drive).
+  const ReplayConfig c = test::ConfigFor();
+  auto a = Replay(s.drive, c);
+  Expected<ReplayResult> t1 = Error{}, t2 = Error{};
+  std::thread th1([&] { t1 = Replay(s.drive, c, nullptr, ReplayExecution{.primary_thread = true}); });
+  std::thread th2([&] { t2 = Replay(s.drive, c, nullptr, ReplayExecution{.primary_thread = true}); });
+  th1.join();
+  th2.join();
+  ASSERT_TRUE(a.ok() && t1.ok() && t2.ok());
+  EXPECT_TRUE(SameNav(*a, *t1));
+  EXPECT_TRUE(SameNav(*a, *t2));
+  // An error after the pipeline started (the drive ends inside the
+  // alignment) returns cleanly: the producer is stopped and joined.
+  io::Drive cut = s.drive;
+  cut.imu.records.resize(cut.imu.records.size() / 20);
+  if (!cut.imu.temperature.empty()) cut.imu.temperature.resize(cut.imu.records.size());
+  if (!cut.imu.status.empty()) cut.imu.status.resize(cut.imu.records.size());
+  auto early = Replay(cut, c, nullptr, ReplayExecution{.primary_thread = true});
+  auto early_inline = Replay(cut, c);
+  EXPECT_FALSE(early.ok());
+  ASSERT_FALSE(early_inline.ok());
+  EXPECT_EQ(early.error().ToString(), early_inline.error().ToString());
+}
+
 TEST(Replay, NoHeapAllocationPerSample) {
   // Allocations must not grow with the number of IMU samples: compare a drive
   // with 2x the driving at the same rate (output vectors grow geometrically).

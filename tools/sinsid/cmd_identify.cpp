@@ -38,7 +38,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
   struct Args {
     std::vector<std::string> drives, truths, holdout;
     std::string config, params = "gm,biases,scale_factors,misalignments", solver = "auto", objective = "likelihood", priors,
-                param_config, out, loss = "none", preset;
+                param_config, out, loss = "none", preset, differences = "forward";
     int max_rounds = 1, max_iterations = 10, max_evals = 120, threads = 2, starts = 1, restarts = 10;
     double max_time_s = 1e9, min_gain = 2.0, mpi_timeout_s = 600.0;
     bool force = false, list = false, quiet = false, report = false;
@@ -65,6 +65,10 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
       ->capture_default_str();
   sub->add_option("--min-gain", a->min_gain,
                   "a parameter is updated when prior sigma / posterior sigma >= this (else held at factory)")
+      ->capture_default_str();
+  sub->add_option("--differences", a->differences,
+                  "finite differences of the replay for the Ceres Jacobians and the posterior: forward (n replays, from "
+                  "the evaluation at the point) or central (2n replays)")
       ->capture_default_str();
   sub->add_option("--max-iterations", a->max_iterations, "Ceres iterations per stage")->capture_default_str();
   sub->add_option("--max-evals", a->max_evals, "NLopt evaluations per start, restarts included")->capture_default_str();
@@ -107,7 +111,7 @@ void Register_identify(CLI::App& app, CommandRegistry& reg) {
       q.solver = a->solver, q.objective = a->objective, q.loss = a->loss;
       q.max_rounds = a->max_rounds, q.max_iterations = a->max_iterations, q.max_evals = a->max_evals;
       q.threads = a->threads, q.starts = a->starts, q.restarts = a->restarts;
-      q.max_time_s = a->max_time_s, q.min_gain = a->min_gain;
+      q.max_time_s = a->max_time_s, q.min_gain = a->min_gain, q.differences = a->differences;
       q.output = a->out, q.force = a->force;
       if (mpi.worker()) return mpi.RunWorker(q);
       solvers::IdentifyJobHooks h;

@@ -98,7 +98,8 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
         if (!t) return Fail(t.error());
         ref = std::move(*t);
       }
-      auto r = replay::Replay(*d, cfg, a->truth.empty() ? nullptr : &ref);
+      // One replay: primary processing on the second core (same result).
+      auto r = replay::Replay(*d, cfg, a->truth.empty() ? nullptr : &ref, replay::ReplayExecution{.primary_thread = true});
       if (!r) return Fail(r.error());
       const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       if (Status s = replay::WriteReplayOutputs(*r, cfg, *d, a->out, a->force, wall); !s) return Fail(s.error());

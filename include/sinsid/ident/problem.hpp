@@ -38,6 +38,15 @@
 
 namespace sinsid::ident {
 
+/// Finite differences of the replay (Problem::Jacobian, the workflow's
+/// posterior and restricted-likelihood step, the Ceres stages):
+///   central  (r(u + h e_i) - r(u - h e_i)) / 2h: 2n replays, error O(h^2);
+///   forward  (r(u + h e_i) - r(u)) / h with the replay at u that the caller
+///            already has: n replays, error O(h) (docs/identification.md).
+enum class Differences { kCentral, kForward };
+const char* ToString(Differences d);
+Expected<Differences> DifferencesFromString(const std::string& s);
+
 enum class ObjectiveKind {
   kInnovationLikelihood,  ///< innovation + log-det slots (stochastic parameters)
   kOutagePrediction,      ///< outage slots
@@ -122,8 +131,11 @@ struct DrivePart {
 };
 
 /// The replay of one task and its residual rows (the only place they are made).
-DrivePart EvaluateDrive(const DriveTask& task, const ObjectiveOptions& options);
-/// EvaluateDrive over several tasks on options.threads threads, in input order.
+/// `execution` says how the replay runs, never what it gives (replay::ReplayExecution).
+DrivePart EvaluateDrive(const DriveTask& task, const ObjectiveOptions& options,
+                        const replay::ReplayExecution& execution = {});
+/// EvaluateDrive over several tasks on options.threads threads, in input order
+/// (a single task with two threads or more: primary processing on the second).
 std::vector<DrivePart> EvaluateDrives(const std::vector<DriveTask>& tasks, const ObjectiveOptions& options);
 
 class Problem {
@@ -188,6 +200,13 @@ class Problem {
   /// in *plus / *minus when given (for the Fisher information).
   Status Jacobian(const Eigen::VectorXd& u, double step, Eigen::MatrixXd* J, std::vector<Evaluation>* plus = nullptr,
                   std::vector<Evaluation>* minus = nullptr, Eigen::VectorXd* h_out = nullptr) const;
+  /// Forward-difference Jacobian (r(u + h_i e_i) - r(u)) / h_i from `at`, the
+  /// evaluation at u (with slots when *plus is wanted for the Fisher
+  /// information): n replays in parallel. h_i = step * max(1, |u_i|), negated
+  /// (a backward difference) where u + h_i e_i would pass the upper bound, and
+  /// shrunk where neither side has room; *h_out holds the signed steps.
+  Status ForwardJacobian(const Eigen::VectorXd& u, double step, const Evaluation& at, Eigen::MatrixXd* J,
+                         std::vector<Evaluation>* plus = nullptr, Eigen::VectorXd* h_out = nullptr) const;
 
   /// Freeze the filter's gate decisions at those of `at` (an evaluation with
   /// slots) for every later evaluation, so derivatives see the smooth model;
@@ -244,7 +263,8 @@ struct Posterior {
 };
 
 /// Expected Fisher information of the innovation likelihood (the Cramer-Rao
-/// bound is its inverse), from central differences of nu_k and S_k:
+/// bound is its inverse), from central differences of nu_k and S_k (or
+/// forward ones, (plus - at) / h, when `minus` is empty: ForwardJacobian):
 ///   I_ij = sum_k dnu_k/du_i' S_k^-1 dnu_k/du_j + 1/2 tr(S_k^-1 dS_k/du_i S_k^-1 dS_k/du_j)
 /// plus 1/sigma_u^2 on the diagonal for priors.
 /// With score_covariance: also the Newey-West covariance of the per-epoch

@@ -242,6 +242,18 @@ struct ReferenceTrajectory {
 Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config,
                               const ReferenceTrajectory* reference = nullptr);
 
+/// How a replay runs, never what it computes: the result is bit-identical
+/// for every choice (tests/replay/test_replay.cpp ReplayPipeline).
+struct ReplayExecution {
+  /// Primary processing on a second thread, ahead of the navigation: the
+  /// increments go through a buffer of the drive's navigation epochs
+  /// (64 bytes each). For a single replay on a free core (the CLI); an
+  /// identification already runs one replay per core.
+  bool primary_thread = false;
+};
+Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config, const ReferenceTrajectory* reference,
+                              const ReplayExecution& execution);
+
 /// Write nav.csv, sensor_estimates.csv, innovations.csv, faults.csv,
 /// summary.json and config.resolved.json into `dir` (created; existing files
 /// are replaced only with `overwrite`).

@@ -26,6 +26,7 @@ struct IdentifyRequest {
   std::string params = "gm,biases,scale_factors,misalignments";  ///< --params
   std::string priors, param_config;  ///< --priors, --param-config
   std::string solver = "auto", objective = "likelihood", loss = "none";
+  std::string differences = "forward";  ///< --differences: forward | central (ident::Differences)
   int max_rounds = 1, max_iterations = 10, max_evals = 120, threads = 2, starts = 1, restarts = 10;
   double max_time_s = 1e9, min_gain = 2.0;
   std::string output;                ///< -o: folder of calibration.json, qa.json, trace.csv
@@ -39,7 +40,7 @@ Status ValidateIdentifyRequest(const IdentifyRequest& r);
 /// From a JSON object whose keys are the flag names without "--" ("drives",
 /// "holdout", "truth", "config", "preset", "params", "priors", "param-config",
 /// "solver", "objective", "loss", "max-rounds", "max-iterations", "max-evals",
-/// "threads", "starts", "restarts", "max-time", "min-gain", "output",
+/// "threads", "starts", "restarts", "max-time", "min-gain", "differences", "output",
 /// "force"). Unknown keys and wrong types are errors naming the key.
 Expected<IdentifyRequest> IdentifyRequestFromJson(const nlohmann::json& j, const std::string& where);
 nlohmann::json ToJson(const IdentifyRequest& r);

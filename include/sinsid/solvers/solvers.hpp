@@ -57,7 +57,10 @@ struct CeresOptions {
   double function_tolerance_abs = 0.05;
   double parameter_tolerance = 1e-6;
   double gradient_tolerance = 1e-8;
-  double jacobian_step = 1e-3;  ///< central-difference step in solver units (relative above 1)
+  double jacobian_step = 1e-3;  ///< difference step in solver units (relative above 1)
+  /// Jacobians of the iterations: forward differences reuse the residuals
+  /// Ceres already has at the point (n replays), central take 2n.
+  ident::Differences differences = ident::Differences::kForward;
   double max_time_s = 1e9;
   bool covariance = true;       ///< run ceres::Covariance at the solution
   const std::atomic<bool>* stop = nullptr;

@@ -59,6 +59,12 @@ struct IdentifyOptions {
   /// information: larger than the solvers' step, because a gate decision that
   /// flips between u - h and u + h puts a jump / 2h into dS/du and dnu/du.
   double posterior_step = 1e-2;
+  /// Finite differences of the posterior's Fisher information, of the
+  /// restricted-likelihood step's bias information and of the Ceres stages'
+  /// Jacobians (ident::Differences): forward (default, n replays per
+  /// Jacobian, from the evaluation at the point) or central (2n; the scheme
+  /// before issue 16). docs/identification.md compares them.
+  ident::Differences differences = ident::Differences::kForward;
   /// Sandwich covariance (ident::MakePosterior): sigmas are widened where the
   /// scores' Newey-West covariance, over lags up to hac_lag_epochs GNSS
   /// epochs, exceeds the Fisher information (errors the model does not have).
