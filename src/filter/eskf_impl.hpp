@@ -14,6 +14,28 @@
 
 namespace sinsid::filter {
 
+namespace detail {
+// C = A B for the small fixed-size blocks of the covariance step, as column
+// axpys: C.col(j) = sum_k A.col(k) B(k, j), k ascending. Eigen's general
+// product packs and blocks even a 9 x 9 operand; this loop keeps a column
+// of C in registers (SSE2 pairs) and was 2-3x faster on the blocks of
+// Propagate (docs/replay.md, profile of a 100-Hz replay, second pass). The
+// sums are in another order than Eigen's kernel: the last bits differ
+// (tests/filter/test_eskf.cpp CovarianceStepMatchesTheDenseProduct).
+template <int M, int K, int C, typename DA, typename DB>
+inline Eigen::Matrix<double, M, C> Mul(const Eigen::MatrixBase<DA>& A, const Eigen::MatrixBase<DB>& B) {
+  static_assert(DA::RowsAtCompileTime == M && DA::ColsAtCompileTime == K && DB::RowsAtCompileTime == K &&
+                DB::ColsAtCompileTime == C);
+  Eigen::Matrix<double, M, C> out;
+  for (int j = 0; j < C; ++j) {
+    Eigen::Matrix<double, M, 1> c = A.col(0) * B(0, j);
+    for (int k = 1; k < K; ++k) c += A.col(k) * B(k, j);
+    out.col(j) = c;
+  }
+  return out;
+}
+}  // namespace detail
+
 template <int N>
 EskfT<N>::EskfT(const earth::Ellipsoid& ell) : ell_(ell) {
   alpha_sensor_.setZero();
@@ -143,11 +165,13 @@ void EskfT<N>::Propagate(const ins::NavState& nav) {
   // Phi = I + F T + (F T)^2 / 2 on the nav rows; exact exp(-alpha T) on the
   // Gauss-Markov diagonal (docs 3.2).
   using M9 = Eigen::Matrix<double, 9, 9>;
+  using M9S = Eigen::Matrix<double, 9, S>;
+  using detail::Mul;
   const M9 FnnT = Fnn * T;
-  const M9 Phi_nn = M9::Identity() + FnnT + 0.5 * FnnT * FnnT;
+  const M9 Phi_nn = M9::Identity() + FnnT + 0.5 * Mul<9, 9, 9>(FnnT, FnnT);
   const Eigen::Matrix<double, S, 1> neg_alpha = -alpha_sensor_;
-  const Eigen::Matrix<double, 9, S> FnsD = Fns * neg_alpha.asDiagonal();
-  const Eigen::Matrix<double, 9, S> Phi_ns = T * Fns + 0.5 * T * T * (Fnn * Fns + FnsD);
+  const M9S FnsD = Fns * neg_alpha.asDiagonal();
+  const M9S Phi_ns = T * Fns + 0.5 * T * T * (Mul<9, 9, S>(Fnn, Fns) + FnsD);
   Eigen::Matrix<double, S, 1> phi_s, q_s;
   for (int i = 0; i < S; ++i) {
     const GaussMarkovDiscrete d = DiscretizeGaussMarkov(sigma_sensor_(i), alpha_sensor_(i), T);
@@ -161,12 +185,12 @@ void EskfT<N>::Propagate(const ins::NavState& nav) {
 
   // P <- Phi P Phi' by blocks (sensor rows of Phi are diagonal).
   const M9 Pnn = P_.template topLeftCorner<9, 9>();
-  const Eigen::Matrix<double, 9, S> Pns = P_.template topRightCorner<9, S>();
+  const M9S Pns = P_.template topRightCorner<9, S>();
   const Eigen::Matrix<double, S, S> Pss = P_.template bottomRightCorner<S, S>();
-  const M9 A = Phi_nn * Pnn + Phi_ns * Pns.transpose();
-  const Eigen::Matrix<double, 9, S> B = Phi_nn * Pns + Phi_ns * Pss;
-  M9 Pnn_new = A * Phi_nn.transpose() + B * Phi_ns.transpose();
-  Eigen::Matrix<double, 9, S> Pns_new = B * phi_s.asDiagonal();
+  const M9 A = Mul<9, 9, 9>(Phi_nn, Pnn) + Mul<9, S, 9>(Phi_ns, Pns.transpose());
+  const M9S B = Mul<9, 9, S>(Phi_nn, Pns) + Mul<9, S, S>(Phi_ns, Pss);
+  M9 Pnn_new = Mul<9, 9, 9>(A, Phi_nn.transpose()) + Mul<9, S, 9>(B, Phi_ns.transpose());
+  M9S Pns_new = B * phi_s.asDiagonal();
   Eigen::Matrix<double, S, S> Pss_new = (phi_s * phi_s.transpose()).cwiseProduct(Pss);
 
   // Q (docs 3.3): trapezoidal 0.5 (Phi Qc Phi' + Qc) T for ARW/VRW; exact
@@ -176,8 +200,9 @@ void EskfT<N>::Propagate(const ins::NavState& nav) {
       R_n_s * cfg_.accel_vrw_mps_per_sqrt_s.array().square().matrix().asDiagonal() * R_n_s.transpose();
   Qc.template block<3, 3>(L::kAtt, L::kAtt) =
       R_n_s * cfg_.gyro_arw_rad_per_sqrt_s.array().square().matrix().asDiagonal() * R_n_s.transpose();
-  Pnn_new += 0.5 * T * (Phi_nn * Qc * Phi_nn.transpose() + Qc) +
-             0.5 * (Phi_ns * q_s.asDiagonal() * Phi_ns.transpose());
+  const M9S Phi_ns_q = Phi_ns * q_s.asDiagonal();
+  Pnn_new += 0.5 * T * (Mul<9, 9, 9>(Mul<9, 9, 9>(Phi_nn, Qc), Phi_nn.transpose()) + Qc) +
+             0.5 * Mul<9, S, 9>(Phi_ns_q, Phi_ns.transpose());
   Pns_new += 0.5 * (Phi_ns * (q_s.cwiseProduct(phi_s)).asDiagonal());
   Pss_new.diagonal() += q_s;
 

@@ -1,10 +1,13 @@
 // EskfT behaviour: conventions, guards, robust gate, Joseph form, config.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <random>
 
 #include <Eigen/Eigenvalues>
 
+#include "filter/eskf_impl.hpp"
 #include "filter/nav_model.hpp"
 #include "sinsid/filter/eskf.hpp"
 #include "sinsid/filter/rts.hpp"
@@ -32,6 +35,38 @@ io::GnssEpoch GnssAt(const ins::NavState& s) {
   g.v_enu_mps = s.v_n_mps;
   g.has_velocity = true;
   return g;
+}
+
+// detail::Mul (the covariance step's block products, issue 16) against
+// Eigen's product on every shape Propagate uses: the same matrix up to the
+// order of the sums (a few units in the last place of the largest term).
+template <int M, int K, int C>
+void CheckMul(std::mt19937& rng) {
+  std::normal_distribution<double> n(0.0, 1.0);
+  Eigen::Matrix<double, M, K> A;
+  Eigen::Matrix<double, C, K> Bt;
+  for (int i = 0; i < A.size(); ++i) A.data()[i] = n(rng) * std::pow(10.0, (i % 7) - 3);
+  for (int i = 0; i < Bt.size(); ++i) Bt.data()[i] = n(rng);
+  const Eigen::Matrix<double, M, C> ref = A * Bt.transpose();
+  const Eigen::Matrix<double, M, C> got = detail::Mul<M, K, C>(A, Bt.transpose());
+  const Eigen::Matrix<double, M, C> got2 = detail::Mul<M, K, C>(A, Eigen::Matrix<double, K, C>(Bt.transpose()));
+  EXPECT_EQ(got, got2);
+  // |sum_k a_ik b_kj| error bound: K eps sum_k |a_ik b_kj|.
+  const Eigen::Matrix<double, M, C> mag = A.cwiseAbs() * Bt.transpose().cwiseAbs();
+  const double eps = std::numeric_limits<double>::epsilon();
+  for (int i = 0; i < M; ++i)
+    for (int j = 0; j < C; ++j) EXPECT_LE(std::abs(got(i, j) - ref(i, j)), 2.0 * K * eps * mag(i, j)) << M << K << C;
+}
+
+TEST(Eskf, CovarianceBlockProductsMatchEigen) {
+  std::mt19937 rng(16);
+  CheckMul<9, 9, 9>(rng);
+  for (int rep = 0; rep < 3; ++rep) {
+    CheckMul<9, 9, 6>(rng), CheckMul<9, 6, 9>(rng), CheckMul<9, 6, 6>(rng);
+    CheckMul<9, 9, 12>(rng), CheckMul<9, 12, 9>(rng), CheckMul<9, 12, 12>(rng);
+    CheckMul<9, 9, 24>(rng), CheckMul<9, 24, 9>(rng), CheckMul<9, 24, 24>(rng);
+    CheckMul<9, 27, 27>(rng), CheckMul<9, 9, 27>(rng), CheckMul<9, 27, 9>(rng);
+  }
 }
 
 TEST(Eskf, ResetRejectsInvalidConfigNamingTheField) {
