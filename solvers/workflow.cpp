@@ -214,7 +214,11 @@ Status RestrictedLikelihoodStep(const Problem& full, const Eigen::VectorXd& u, c
 }  // namespace
 
 Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const std::vector<DriveCase>& holdout,
-                                  const std::vector<Parameter>& params, const IdentifyOptions& o) {
+                                  const std::vector<Parameter>& params, const IdentifyOptions& options) {
+  // One primary-processing cache for every stage's problems (ident::PrimaryCache:
+  // points that move only noise-model parameters skip primary processing).
+  IdentifyOptions o = options;
+  if (!o.objective_options.primary_cache) o.objective_options.primary_cache = std::make_shared<ident::PrimaryCache>();
   const auto t0 = std::chrono::steady_clock::now();
   IdentifyResult res;
   std::vector<DriveCase> cases = drives;  // configs move with the stages

@@ -158,6 +158,46 @@ void Problem::Rebase(const Eigen::VectorXd& u) {
   for (size_t d = 0; d < drives_.size(); ++d) drives_[d].config = ConfigAt(u, static_cast<int>(d));
 }
 
+std::shared_ptr<const replay::PrimaryOutput> PrimaryCache::Find(const io::Drive* drive, const std::string& key) {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (auto& [d, entries] : drives_) {
+    if (d != drive) continue;
+    for (size_t i = 0; i < entries.size(); ++i) {
+      if (entries[i].key != key) continue;
+      std::rotate(entries.begin(), entries.begin() + static_cast<std::ptrdiff_t>(i),
+                  entries.begin() + static_cast<std::ptrdiff_t>(i) + 1);  // most recent first
+      ++hits_;
+      return entries.front().out;
+    }
+  }
+  ++misses_;
+  return nullptr;
+}
+
+std::shared_ptr<replay::PrimaryOutput> PrimaryCache::Acquire() {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (spare_.empty()) return std::make_shared<replay::PrimaryOutput>();
+  auto out = std::move(spare_.back());
+  spare_.pop_back();
+  return out;
+}
+
+void PrimaryCache::Put(const io::Drive* drive, std::string key, std::shared_ptr<replay::PrimaryOutput> out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = std::find_if(drives_.begin(), drives_.end(), [&](const auto& e) { return e.first == drive; });
+  if (it == drives_.end()) it = drives_.insert(drives_.end(), {drive, {}});
+  auto& entries = it->second;
+  for (const Entry& e : entries) {
+    if (e.key == key) return;  // a concurrent replay recorded the same output
+  }
+  entries.insert(entries.begin(), Entry{std::move(key), std::move(out)});
+  if (entries.size() > kPerDrive) {
+    // Recycle the evicted buffer unless a replay still reads it.
+    if (entries.back().out.use_count() == 1 && spare_.size() < 2) spare_.push_back(std::move(entries.back().out));
+    entries.pop_back();
+  }
+}
+
 DrivePart EvaluateDrive(const DriveTask& task, const ObjectiveOptions& options, const replay::ReplayExecution& execution) {
   const auto t0 = std::chrono::steady_clock::now();
   DrivePart part;
@@ -169,7 +209,22 @@ DrivePart EvaluateDrive(const DriveTask& task, const ObjectiveOptions& options, 
   const bool outage = options.kind != ObjectiveKind::kInnovationLikelihood;
   replay::ReplayConfig cfg = task.config;
   cfg.record_series = false;
-  auto r = replay::Replay(*task.data, cfg, task.reference, execution);
+  replay::ReplayExecution ex = execution;
+  std::shared_ptr<const replay::PrimaryOutput> hit;
+  std::shared_ptr<replay::PrimaryOutput> fresh;
+  std::string key;
+  if (options.primary_cache) {
+    key = replay::PrimaryKey(cfg);
+    hit = options.primary_cache->Find(task.data, key);
+    if (hit) {
+      ex.primary_in = hit.get();
+    } else {
+      fresh = options.primary_cache->Acquire();
+      ex.primary_out = fresh.get();
+    }
+  }
+  auto r = replay::Replay(*task.data, cfg, task.reference, ex);
+  if (r && fresh) options.primary_cache->Put(task.data, std::move(key), std::move(fresh));
   if (!r) {
     part.error = r.error().ToString();
     part.replay_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

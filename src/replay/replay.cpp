@@ -753,13 +753,25 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     return {};
   };
 
-  // The increments of primary processing, inline or from its thread.
+  // The increments of primary processing: given (ReplayExecution::primary_in),
+  // from its thread, or inline; recorded when asked (primary_out).
   std::optional<PrimaryPipeline> pipeline;
-  if (ex.primary_thread) pipeline.emplace(&*pp, d);
+  const PrimaryOutput* given = ex.primary_in;
+  PrimaryOutput* record = given == nullptr ? ex.primary_out : nullptr;
+  if (record != nullptr) {
+    record->increments.clear();
+    record->increments.reserve(recs.size() / static_cast<size_t>(std::max(1, pp->rates().decimation)) + 2);
+  }
+  if (ex.primary_thread && given == nullptr) pipeline.emplace(&*pp, d);
   sensor::NavIncrement ni;
-  size_t next_rec = 0;
+  size_t next_rec = 0, next_given = 0;
   bool flushed = false;
-  auto next_increment = [&](ins::ImuIncrement* inc) -> bool {
+  auto produce = [&](ins::ImuIncrement* inc) -> bool {
+    if (given != nullptr) {
+      if (next_given >= given->increments.size()) return false;
+      *inc = given->increments[next_given++];
+      return true;
+    }
     if (pipeline) return pipeline->Next(inc);
     while (next_rec < recs.size()) {
       const size_t i = next_rec++;
@@ -772,6 +784,11 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     flushed = true;
     if (!pp->Flush(&ni)) return false;
     *inc = ni.increment;
+    return true;
+  };
+  auto next_increment = [&](ins::ImuIncrement* inc) -> bool {
+    if (!produce(inc)) return false;
+    if (record != nullptr) record->increments.push_back(*inc);
     return true;
   };
   ins::ImuIncrement inc;
@@ -960,8 +977,12 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     out->truth_outage_ds_rms_m = tn ? std::sqrt(t2 / tn) : -1.0;
     out->truth_horizontal_rms_m = truth_n ? std::sqrt(truth_h2 / static_cast<double>(truth_n)) : -1.0;
   }
-  out->faults = pp->fault_log();
-  out->fault_counts = pp->fault_counts();
+  out->faults = given != nullptr ? given->faults : pp->fault_log();
+  out->fault_counts = given != nullptr ? given->fault_counts : pp->fault_counts();
+  if (record != nullptr) {
+    record->faults = out->faults;
+    record->fault_counts = out->fault_counts;
+  }
   out->alignment.navigation_start_s = NsToS(nav_start_ns);
   return {};
 }
@@ -1014,6 +1035,27 @@ bool ReplayConfig::IsValid(std::string* why) const {
 Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config,
                               const ReferenceTrajectory* reference) {
   return Replay(drive, config, reference, ReplayExecution{});
+}
+
+std::string PrimaryKey(const ReplayConfig& config) {
+  // The calibration model as its SI doubles, bit for bit (the edge-unit JSON
+  // could map two neighbouring doubles to one); the primary-processing
+  // options (never identified) as written to config.resolved.json.
+  std::string key;
+  auto put = [&key](const double* v, size_t n) { key.append(reinterpret_cast<const char*>(v), n * sizeof(double)); };
+  for (const sensor::TriadCalibration* t : {&config.calibration.gyro, &config.calibration.accel}) {
+    put(t->bias.data(), 3);
+    put(t->scale_factor.data(), 3);
+    put(t->misalignment.data(), 9);
+    put(&t->reference_temperature_degC, 1);
+    const double nb = static_cast<double>(t->bias_thermal.size()), ns = static_cast<double>(t->scale_thermal.size());
+    put(&nb, 1);
+    for (const Vec3& v : t->bias_thermal) put(v.data(), 3);
+    put(&ns, 1);
+    for (const Vec3& v : t->scale_thermal) put(v.data(), 3);
+  }
+  key += sensor::ToJson(config.primary).dump();
+  return key;
 }
 
 Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config, const ReferenceTrajectory* reference,

@@ -240,6 +240,48 @@ TEST(IdentProblem, ForwardDifferencesAgreeWithCentralOnesAndHalveTheReplays) {
   EXPECT_LT((J2f - J2c).norm(), 0.05 * J2c.norm());
 }
 
+// PrimaryCache: points that move only noise-model parameters reuse the
+// primary processing of an earlier evaluation; the evaluations are the same
+// bits as without the cache (a calibration point misses and records).
+TEST(IdentProblem, PrimaryCacheReusesPrimaryProcessingWithTheSameBits) {
+  const replay::ReplayConfig c = test::ConfigFor();
+  const std::vector<std::string> names = {"gyro.all.drift_sigma_deg_per_h", "accel.all.bias_tau_s",
+                                          "gyro.z.scale_factor_ppm"};
+  auto params = BindParameters(names, c);
+  ASSERT_TRUE(params.ok());
+  ObjectiveOptions plain;
+  plain.threads = 2;
+  ObjectiveOptions cached = plain;
+  cached.primary_cache = std::make_shared<PrimaryCache>();
+  auto a = Problem::Create({Case(c)}, *params, plain);
+  auto b = Problem::Create({Case(c)}, *params, cached);
+  ASSERT_TRUE(a.ok() && b.ok());
+  const Eigen::VectorXd u = a->StartPoint();
+  std::vector<Eigen::VectorXd> pts;
+  for (int k = 0; k < 4; ++k) {
+    Eigen::VectorXd v = u;
+    v[k % 2] += 0.05 * (k + 1);  // noise-model coordinates: one primary output
+    pts.push_back(v);
+  }
+  Eigen::VectorXd sf = u;
+  sf[2] += 0.5;  // a scale factor: another
+  pts.push_back(sf);
+  const std::vector<Evaluation> ea = a->EvaluateMany(pts, true), eb0 = b->EvaluateMany({u}, true),
+                                eb = b->EvaluateMany(pts, true);
+  ASSERT_TRUE(eb0[0].ok);
+  for (size_t k = 0; k < pts.size(); ++k) {
+    ASSERT_TRUE(ea[k].ok && eb[k].ok) << k;
+    EXPECT_EQ(0, std::memcmp(ea[k].residuals.data(), eb[k].residuals.data(), sizeof(double) * ea[k].residuals.size()))
+        << k;
+    ASSERT_EQ(ea[k].slots.size(), eb[k].slots.size());
+    for (size_t j = 0; j < ea[k].slots.size(); ++j) {
+      EXPECT_EQ(0, std::memcmp(ea[k].slots[j].S.data(), eb[k].slots[j].S.data(), sizeof(Mat3)));
+    }
+  }
+  EXPECT_EQ(cached.primary_cache->misses(), 2);  // u, then the scale-factor point
+  EXPECT_EQ(cached.primary_cache->hits(), 4);
+}
+
 // Without priors, only the sum of two coordinates is observed (information
 // [[4, 4], [4, 4]]): both lie in the singular direction and get +inf, never
 // a number. With the default priors (BindParameters: 1000 ppm, i.e. 10 solver

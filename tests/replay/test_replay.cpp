@@ -146,6 +146,43 @@ TEST(Replay, PrimaryThreadGivesTheSameBits) {
   EXPECT_EQ(early.error().ToString(), early_inline.error().ToString());
 }
 
+// ReplayExecution::primary_in / primary_out (the identification's
+// PrimaryCache): a replay that starts from recorded increments gives the bits
+// of a full replay, for a config that differs downstream of primary
+// processing; PrimaryKey tells the configs apart bit for bit.
+TEST(Replay, PrimaryOutputReplaysGiveTheSameBits) {
+  const auto& s = Sim2();
+  ReplayConfig c = test::ConfigFor();
+  c.calibration.gyro.scale_factor.z() = 300e-6;
+  PrimaryOutput recorded;
+  auto first = Replay(s.drive, c, nullptr, ReplayExecution{.primary_out = &recorded});
+  ASSERT_TRUE(first.ok()) << first.error().ToString();
+  EXPECT_GT(recorded.increments.size(), 1000u);
+  EXPECT_EQ(recorded.faults.size(), first->faults.size());
+  ReplayConfig c2 = c;  // another noise model: same primary output
+  c2.filter.gyro_bias.sigma *= 3.0;
+  c2.filter.accel_vrw_mps_per_sqrt_s *= 0.5;
+  EXPECT_EQ(PrimaryKey(c), PrimaryKey(c2));
+  auto full = Replay(s.drive, c2);
+  auto reused = Replay(s.drive, c2, nullptr, ReplayExecution{.primary_in = &recorded});
+  ASSERT_TRUE(full.ok() && reused.ok());
+  EXPECT_TRUE(SameNav(*full, *reused));
+  EXPECT_FALSE(SameNav(*first, *reused));  // the filter change does change the solution
+  EXPECT_EQ(full->faults.size(), reused->faults.size());
+  EXPECT_EQ(full->innovations.size(), reused->innovations.size());
+  // Keys differ for a one-ulp change of a calibration value, and for a
+  // primary-processing option.
+  ReplayConfig c3 = c;
+  c3.calibration.gyro.scale_factor.z() = std::nextafter(c.calibration.gyro.scale_factor.z(), 1.0);
+  EXPECT_NE(PrimaryKey(c), PrimaryKey(c3));
+  ReplayConfig c4 = c;
+  c4.calibration.accel.bias_thermal.push_back(Vec3(1e-6, 0, 0));
+  EXPECT_NE(PrimaryKey(c), PrimaryKey(c4));
+  ReplayConfig c5 = c;
+  c5.primary.spike.enabled = !c5.primary.spike.enabled;
+  EXPECT_NE(PrimaryKey(c), PrimaryKey(c5));
+}
+
 TEST(Replay, NoHeapAllocationPerSample) {
   // Allocations must not grow with the number of IMU samples: compare a drive
   // with 2x the driving at the same rate (output vectors grow geometrically).

@@ -26,7 +26,9 @@
 #include <atomic>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -69,6 +71,34 @@ struct DriveCase {
 struct DrivePart;
 struct DriveTask;
 struct ObjectiveOptions;
+
+/// Primary-processing outputs of recent replays, per drive, keyed by
+/// replay::PrimaryKey (thread-safe): an evaluation whose calibration and
+/// primary options equal an earlier one's (a point that moves only
+/// Gauss-Markov or noise parameters) starts from the recorded increments
+/// instead of running primary processing again. The result is bit-identical
+/// (a replay of the same increments). Memory: at most kPerDrive outputs per
+/// drive, 64 bytes per navigation epoch each.
+class PrimaryCache {
+ public:
+  static constexpr size_t kPerDrive = 2;
+  std::shared_ptr<const replay::PrimaryOutput> Find(const io::Drive* drive, const std::string& key);
+  /// An empty output to record into (recycled from an evicted one when possible).
+  std::shared_ptr<replay::PrimaryOutput> Acquire();
+  void Put(const io::Drive* drive, std::string key, std::shared_ptr<replay::PrimaryOutput> out);
+  int64_t hits() const { return hits_.load(); }
+  int64_t misses() const { return misses_.load(); }
+
+ private:
+  struct Entry {
+    std::string key;
+    std::shared_ptr<replay::PrimaryOutput> out;
+  };
+  std::mutex mu_;
+  std::vector<std::pair<const io::Drive*, std::vector<Entry>>> drives_;
+  std::vector<std::shared_ptr<replay::PrimaryOutput>> spare_;
+  std::atomic<int64_t> hits_{0}, misses_{0};
+};
 /// Runs per-drive evaluation tasks and returns their parts in input order
 /// (e.g. over MPI ranks, solvers/mpi/). Results must equal EvaluateDrive's.
 using DriveEvaluator = std::function<std::vector<DrivePart>(const std::vector<DriveTask>&, const ObjectiveOptions&)>;
@@ -85,6 +115,9 @@ struct ObjectiveOptions {
   /// Set once (not per sample): where the per-drive tasks of an evaluation
   /// run; null = threads of this process. Results do not depend on it.
   std::shared_ptr<const DriveEvaluator> evaluator;
+  /// Set once: reuse of primary processing across evaluations (PrimaryCache;
+  /// solvers::Identify makes one per run); null = none. Results do not depend on it.
+  std::shared_ptr<PrimaryCache> primary_cache;
 };
 
 /// Per-slot observation data of one evaluation (for the Fisher information).
@@ -116,6 +149,8 @@ struct DriveTask {
   replay::ReplayConfig config;                          ///< ConfigAt(u, drive)
   bool with_slots = false;
 };
+// A task's primary processing is looked up in ObjectiveOptions::primary_cache
+// when there is one (EvaluateDrive); tasks sent to other ranks carry none.
 
 /// Result of a DriveTask: the drive's rows (local offsets, 14 per GNSS
 /// epoch), its slots and replay metrics; Problem merges parts in drive order.

@@ -242,14 +242,35 @@ struct ReferenceTrajectory {
 Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config,
                               const ReferenceTrajectory* reference = nullptr);
 
+/// What primary processing made of a drive under one configuration: the
+/// navigation-rate increments (64 bytes each) and the fault log. A replay
+/// that differs only downstream (the filter's noise model, Gauss-Markov
+/// parameters, GNSS options) can start from it.
+struct PrimaryOutput {
+  std::vector<ins::ImuIncrement> increments;
+  std::vector<sensor::FaultEvent> faults;
+  sensor::FaultCounts fault_counts;
+};
+/// Everything primary processing reads of a config (config.primary and
+/// config.calibration, as JSON text; the drive is the other input): replays
+/// of one drive with equal keys have equal PrimaryOutputs.
+std::string PrimaryKey(const ReplayConfig& config);
+
 /// How a replay runs, never what it computes: the result is bit-identical
-/// for every choice (tests/replay/test_replay.cpp ReplayPipeline).
+/// for every choice (tests/replay/test_replay.cpp PrimaryThreadGivesTheSameBits,
+/// PrimaryOutputReplaysGiveTheSameBits).
 struct ReplayExecution {
   /// Primary processing on a second thread, ahead of the navigation: the
   /// increments go through a buffer of the drive's navigation epochs
   /// (64 bytes each). For a single replay on a free core (the CLI); an
   /// identification already runs one replay per core.
   bool primary_thread = false;
+  /// The primary output of an earlier replay of the same drive with the same
+  /// PrimaryKey: used instead of running primary processing.
+  const PrimaryOutput* primary_in = nullptr;
+  /// When set (and primary_in is not), receives this replay's primary output
+  /// (complete only when the replay succeeds).
+  PrimaryOutput* primary_out = nullptr;
 };
 Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config, const ReferenceTrajectory* reference,
                               const ReplayExecution& execution);
