@@ -57,6 +57,25 @@ ident::Problem MakeProblem(ident::ObjectiveKind kind) {
   return std::move(*p);
 }
 
+// The workflow timed per iteration: replays per run and the replays' share of both cores.
+void RunWorkflow(benchmark::State& state, const std::vector<ident::DriveCase>& cases,
+                 const std::vector<ident::Parameter>& params, const solvers::IdentifyOptions& o) {
+  double replay_s = 0, wall_s = 0;
+  int64_t evals = 0;
+  for (auto _ : state) {
+    auto r = solvers::Identify(cases, {}, params, o);
+    if (!r) {
+      state.SkipWithError(r.error().ToString().c_str());
+      break;
+    }
+    replay_s += r->replay_s;
+    wall_s += r->wall_s;
+    evals += r->evaluations;
+  }
+  state.counters["replays"] = benchmark::Counter(static_cast<double>(evals), benchmark::Counter::kAvgIterations);
+  state.counters["replay_cpu_share_of_2_cores"] = wall_s > 0 ? replay_s / (2.0 * wall_s) : 0.0;
+}
+
 void BM_Ident30min_ObjectiveEvaluation(benchmark::State& state) {
   const ident::Problem p = MakeProblem(ident::ObjectiveKind::kInnovationLikelihood);
   const Eigen::VectorXd u = p.StartPoint();
@@ -89,20 +108,7 @@ void BM_Ident30min_Workflow16(benchmark::State& state) {
   o.max_rounds = 1;
   o.nlopt.max_evaluations = 40;
   o.ceres.max_iterations = 5;
-  double replay_s = 0, wall_s = 0;
-  int64_t evals = 0;
-  for (auto _ : state) {
-    auto r = solvers::Identify({dc}, {}, Default16(c), o);
-    if (!r) {
-      state.SkipWithError(r.error().ToString().c_str());
-      break;
-    }
-    replay_s += r->replay_s;
-    wall_s += r->wall_s;
-    evals += r->evaluations;
-  }
-  state.counters["replays"] = benchmark::Counter(static_cast<double>(evals), benchmark::Counter::kAvgIterations);
-  state.counters["replay_cpu_share_of_2_cores"] = wall_s > 0 ? replay_s / (2.0 * wall_s) : 0.0;
+  RunWorkflow(state, {dc}, Default16(c), o);
 }
 
 // The five-drive set of issue 16: datasets/bench/car-30min-100hz.json with
@@ -137,20 +143,7 @@ void BM_IdentFiveDrives_Workflow16(benchmark::State& state) {
   solvers::IdentifyOptions o;
   o.differences = state.range(0) == 0 ? ident::Differences::kForward : ident::Differences::kCentral;
   o.objective_options.threads = 2;
-  double replay_s = 0, wall_s = 0;
-  int64_t evals = 0;
-  for (auto _ : state) {
-    auto r = solvers::Identify(cases, {}, Default16(*c), o);
-    if (!r) {
-      state.SkipWithError(r.error().ToString().c_str());
-      break;
-    }
-    replay_s += r->replay_s;
-    wall_s += r->wall_s;
-    evals += r->evaluations;
-  }
-  state.counters["evaluations"] = benchmark::Counter(static_cast<double>(evals), benchmark::Counter::kAvgIterations);
-  state.counters["replay_cpu_share_of_2_cores"] = wall_s > 0 ? replay_s / (2.0 * wall_s) : 0.0;
+  RunWorkflow(state, cases, Default16(*c), o);
 }
 
 }  // namespace
