@@ -142,7 +142,8 @@ Expected<SolveResult> SolveWithCeres(const Problem& problem, const Eigen::Vector
                  {"loss_scale", opt.loss_scale},      {"max_iterations", opt.max_iterations},
                  {"function_tolerance", opt.function_tolerance}, {"function_tolerance_abs", opt.function_tolerance_abs},
                  {"parameter_tolerance", opt.parameter_tolerance},
-                 {"gradient_tolerance", opt.gradient_tolerance}, {"jacobian", "central_differences_parallel"},
+                 {"gradient_tolerance", opt.gradient_tolerance}, {"jacobian", opt.differences == ident::Differences::kForward ? "forward_differences_parallel"
+                                                                                                   : "central_differences_parallel"},
                  {"jacobian_step", opt.jacobian_step}, {"differences", ident::ToString(opt.differences)},
                  {"max_time_s", opt.max_time_s}};
 

@@ -253,8 +253,12 @@ Status WriteDriveFile(const Drive& drive, const std::string& path, bool overwrit
     h["gyro_signal"] = GyroName(drive.imu.gyro_signal);
     h["accel_signal"] = AccelName(drive.imu.accel_signal);
     // Stored so that a replay's summary does not hash the samples again
-    // (Drive::content_sha256); readers of older files compute it.
-    h["content_sha256"] = DriveContentSha256(drive);
+    // (Drive::content_sha256); readers of older files compute it. Always
+    // computed here, over the metadata as the reader will get it back (the
+    // header keeps latitude and longitude in degrees, which need not
+    // round-trip to the same radians).
+    auto meta_back = MetadataFromJson(h["meta"], path);
+    h["content_sha256"] = ComputeDriveContentSha256(drive, meta_back ? *meta_back : drive.meta);
     std::string hs = h.dump();
     // Pad with spaces (valid JSON whitespace) so every section starts 8-byte aligned.
     hs.append((8 - (16 + hs.size()) % 8) % 8, ' ');

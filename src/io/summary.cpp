@@ -72,10 +72,17 @@ std::string DriveContentSha256(const Drive& d) {
   return d.content_sha256.empty() ? ComputeDriveContentSha256(d) : d.content_sha256;
 }
 
-std::string ComputeDriveContentSha256(const Drive& d) {
+std::string ComputeDriveContentSha256(const Drive& d) { return ComputeDriveContentSha256(d, d.meta); }
+
+Status VerifyContentSha256(const Drive& d, const std::string& where) {
+  if (d.content_sha256.empty() || ComputeDriveContentSha256(d) == d.content_sha256) return {};
+  return BadInput(where, 0, "content_sha256", "the digest in the header does not match the drive's samples and metadata");
+}
+
+std::string ComputeDriveContentSha256(const Drive& d, const DriveMetadata& m) {
   EVP_MD_CTX* ctx = EVP_MD_CTX_new();
   EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr);
-  const std::string meta = MetadataToJson(d.meta).dump();
+  const std::string meta = MetadataToJson(m).dump();
   EVP_DigestUpdate(ctx, meta.data(), meta.size());
   const uint8_t sig[2] = {static_cast<uint8_t>(d.imu.gyro_signal), static_cast<uint8_t>(d.imu.accel_signal)};
   EVP_DigestUpdate(ctx, sig, 2);

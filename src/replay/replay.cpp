@@ -1039,8 +1039,7 @@ Expected<ReplayResult> Replay(const io::Drive& drive, const ReplayConfig& config
 
 std::string PrimaryKey(const ReplayConfig& config) {
   // The calibration model as its SI doubles, bit for bit (the edge-unit JSON
-  // could map two neighbouring doubles to one); the primary-processing
-  // options (never identified) as written to config.resolved.json.
+  // could map two neighbouring doubles to one).
   std::string key;
   auto put = [&key](const double* v, size_t n) { key.append(reinterpret_cast<const char*>(v), n * sizeof(double)); };
   for (const sensor::TriadCalibration* t : {&config.calibration.gyro, &config.calibration.accel}) {
@@ -1054,7 +1053,13 @@ std::string PrimaryKey(const ReplayConfig& config) {
     put(&ns, 1);
     for (const Vec3& v : t->scale_thermal) put(v.data(), 3);
   }
-  key += sensor::ToJson(config.primary).dump();
+  // The options as written to config.resolved.json, plus the raw SI values of
+  // those written in other units (deg/s, g), so that the key is exact.
+  const auto& pr = config.primary;
+  const double si[] = {pr.predictor.gyro_noise_floor_radps, pr.stuck.gyro_tolerance_radps, pr.saturation.gyro_limit_radps,
+                       pr.saturation.accel_limit_mps2};
+  put(si, std::size(si));
+  key += sensor::ToJson(pr).dump();
   return key;
 }
 

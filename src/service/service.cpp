@@ -22,6 +22,7 @@
 #include "sinsid/core/atomic_file.hpp"
 #include "sinsid/core/hash.hpp"
 #include "sinsid/io/drive_file.hpp"
+#include "sinsid/io/summary.hpp"
 #include "sinsid/io/importers.hpp"
 #include "sinsid/noise/allan_job.hpp"
 #include "sinsid/noise/static_calibration_job.hpp"
@@ -621,6 +622,11 @@ Reply Service::AddDriveFile(const Caller& c, const std::string& tmp_path, const 
     Error e = drive.error();
     e.file = filename.empty() ? "upload" : filename;
     return ErrorReply(400, "bad_drive", e.ToString(), "body");
+  }
+  // The header's content digest is covered only by a checksum: an upload's is
+  // checked against its samples once, here (replays then trust it).
+  if (Status s = io::VerifyContentSha256(*drive, filename.empty() ? "upload" : filename); !s) {
+    return ErrorReply(400, "bad_drive", s.error().ToString(), "body");
   }
   const int64_t samples = static_cast<int64_t>(drive->imu.records.size());
   const double duration = samples > 1 ? static_cast<double>(drive->imu.records[samples - 1].t_ns -

@@ -100,6 +100,23 @@ TEST(DriveFile, StoresTheContentDigest) {
   Drive other = SmallDrive(1000, 10);
   other.imu.records[500].gyro[1] += 1e-9;
   EXPECT_NE(ComputeDriveContentSha256(other), computed);
+  EXPECT_TRUE(VerifyContentSha256(*r, "d.sdrv").ok());
+  Drive forged = std::move(*r);
+  forged.content_sha256[0] = forged.content_sha256[0] == '0' ? '1' : '0';
+  const Status v = VerifyContentSha256(forged, "d.sdrv");
+  ASSERT_FALSE(v.ok());
+  EXPECT_EQ(v.error().field, "content_sha256");
+  // The header keeps the alignment position in degrees: the stored digest is
+  // that of the drive as read back, whatever the radians round trip does.
+  for (int k = 0; k < 40; ++k) {
+    Drive p = SmallDrive(50, 2);
+    p.meta.initial_alignment_position = GeodeticPosition{0.1 + 0.0137 * k, -2.9 + 0.071 * k, 150.0};
+    const std::string pk = (dir / ("p" + std::to_string(k) + ".sdrv")).string();
+    ASSERT_TRUE(WriteDriveFile(p, pk, false).ok());
+    auto back = ReadDriveFile(pk);
+    ASSERT_TRUE(back.ok());
+    EXPECT_EQ(back->content_sha256, ComputeDriveContentSha256(*back)) << k;
+  }
   // Editing the stored digest in the file breaks the trailer checksum.
   std::string bytes;
   {

@@ -30,5 +30,12 @@ nlohmann::json SummaryToJson(const Drive& drive, const DriveSummary& s);
 std::string DriveContentSha256(const Drive& drive);
 /// The same digest, always computed from the samples and metadata.
 std::string ComputeDriveContentSha256(const Drive& drive);
+/// The same with `meta` in place of drive.meta (WriteDriveFile: the metadata
+/// as a reader will get it back, e.g. a latitude through degrees).
+std::string ComputeDriveContentSha256(const Drive& drive, const DriveMetadata& meta);
+/// drive.content_sha256 (when set) against the digest of the samples: for a
+/// drive file from someone else (a service upload), whose header digest is
+/// covered only by a checksum. Error names `where` and the field.
+Status VerifyContentSha256(const Drive& drive, const std::string& where);
 
 }  // namespace sinsid::io
