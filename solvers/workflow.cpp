@@ -162,12 +162,7 @@ Status RestrictedLikelihoodStep(const Problem& full, const Eigen::VectorXd& u, c
     Eigen::MatrixXd J;
     std::vector<ident::Evaluation> plus, minus;  // minus stays empty for forward differences
     Eigen::VectorXd h;
-    if (Status s = o.differences == ident::Differences::kForward
-                       ? sp->ForwardJacobian(ub, o.posterior_step, at, &J, &plus, &h)
-                       : sp->Jacobian(ub, o.posterior_step, &J, &plus, &minus, &h);
-        !s) {
-      return s;
-    }
+    if (Status s = sp->Differentiate(o.differences, ub, o.posterior_step, at, &J, &plus, &minus, &h); !s) return s;
     const Eigen::MatrixXd Ib = ident::LikelihoodFisherInformation(*sp, at, plus, minus, h);
     *sub_evals += sp->evaluations();
     const Eigen::LLT<Eigen::MatrixXd> llt(0.5 * (Ib + Ib.transpose()));
@@ -327,10 +322,7 @@ Expected<IdentifyResult> Identify(const std::vector<DriveCase>& drives, const st
     std::vector<ident::Evaluation> plus, minus;  // minus stays empty for forward differences
     Eigen::VectorXd h;
     full->FreezeGate(at);  // derivatives of the smooth model: gate decisions held fixed
-    if (Status s = o.differences == ident::Differences::kForward
-                       ? full->ForwardJacobian(u, o.posterior_step, at, &J, &plus, &h)
-                       : full->Jacobian(u, o.posterior_step, &J, &plus, &minus, &h);
-        !s) {
+    if (Status s = full->Differentiate(o.differences, u, o.posterior_step, at, &J, &plus, &minus, &h); !s) {
       return s.error();
     }
     Eigen::MatrixXd scores;

@@ -41,8 +41,7 @@ class SharedEvaluation {
       if (ok_ && base_.objective < best_objective_) best_objective_ = base_.objective, best_u_ = u_;
     }
     if (ok_ && want_J && !has_J_) {
-      ok_ = differences_ == ident::Differences::kForward ? static_cast<bool>(p_.ForwardJacobian(u_, step_, base_, &J_))
-                                                         : static_cast<bool>(p_.Jacobian(u_, step_, &J_));
+      ok_ = static_cast<bool>(p_.Differentiate(differences_, u_, step_, base_, &J_));
       has_J_ = ok_;
     }
     *r = &base_.residuals;

@@ -483,6 +483,14 @@ Status Problem::ForwardJacobian(const Eigen::VectorXd& u, double step, const Eva
   return {};
 }
 
+Status Problem::Differentiate(Differences scheme, const Eigen::VectorXd& u, double step, const Evaluation& at,
+                              Eigen::MatrixXd* J, std::vector<Evaluation>* plus, std::vector<Evaluation>* minus,
+                              Eigen::VectorXd* h_out) const {
+  if (scheme == Differences::kCentral) return Jacobian(u, step, J, plus, minus, h_out);
+  if (minus != nullptr) minus->clear();
+  return ForwardJacobian(u, step, at, J, plus, h_out);
+}
+
 Eigen::MatrixXd LikelihoodFisherInformation(const Problem& p, const Evaluation& at, const std::vector<Evaluation>& plus,
                                             const std::vector<Evaluation>& minus, const Eigen::VectorXd& h,
                                             int hac_lag_epochs, Eigen::MatrixXd* score_covariance) {
@@ -490,8 +498,7 @@ Eigen::MatrixXd LikelihoodFisherInformation(const Problem& p, const Evaluation& 
   // Forward differences (ForwardJacobian) when no minus evaluations are given:
   // the base point takes their place and the quotient is over h, not 2h.
   const bool forward = minus.empty();
-  const std::vector<Evaluation>& lower = forward ? plus : minus;  // not read when forward
-  auto lower_slot = [&](int i, size_t k) -> const SlotObservation& { return forward ? at.slots[k] : lower[i].slots[k]; };
+  auto lower_slot = [&](int i, size_t k) -> const SlotObservation& { return forward ? at.slots[k] : minus[i].slots[k]; };
   const double span = forward ? 1.0 : 2.0;
   Eigen::MatrixXd I = Eigen::MatrixXd::Zero(n, n);
   // Score of each GNSS epoch (position + velocity slot), for the sandwich.

@@ -144,6 +144,37 @@ double HorizontalError2_m2(const earth::Ellipsoid& ell, const ins::NavState& st,
   return de * de + dn * dn;
 }
 
+// Primary processing of a drive, one navigation increment at a time: every
+// record through Push, then the Flush of the last partial interval.
+class DriveFeed {
+ public:
+  DriveFeed(sensor::PrimaryProcessor* pp, const io::Drive& d)
+      : pp_(pp), d_(d), has_t_(!d.imu.temperature.empty()), has_st_(!d.imu.status.empty()) {}
+  bool Next(ins::ImuIncrement* inc) {
+    const auto& recs = d_.imu.records;
+    while (i_ < recs.size()) {
+      const size_t i = i_++;
+      if (pp_->Push(recs[i], has_t_ ? &d_.imu.temperature[i] : nullptr, has_st_ ? d_.imu.status[i] : uint16_t{0}, &ni_)) {
+        *inc = ni_.increment;
+        return true;
+      }
+    }
+    if (flushed_) return false;
+    flushed_ = true;
+    if (!pp_->Flush(&ni_)) return false;
+    *inc = ni_.increment;
+    return true;
+  }
+
+ private:
+  sensor::PrimaryProcessor* pp_;
+  const io::Drive& d_;
+  const bool has_t_, has_st_;
+  sensor::NavIncrement ni_;
+  size_t i_ = 0;
+  bool flushed_ = false;
+};
+
 // Primary processing on its own thread (ReplayExecution::primary_thread): a
 // ring of kRing increments (512 kB, cache-resident), filled in order; each
 // side publishes its count every kBatch increments and sleeps (futex) only
@@ -176,11 +207,10 @@ class PrimaryPipeline {
     if (k_ % kBatch == 0) Release();
     return true;
   }
-  /// Stops the producer (early return) and waits for it; after this the
-  /// processor's fault log may be read.
+  /// Stops the producer (early return: it stops when the ring is full) and
+  /// waits for it; after this the processor's fault log may be read.
   void Join() {
-    stop_.store(true, std::memory_order_relaxed);
-    consumed_.store(kDone, std::memory_order_release);  // a producer waiting for room wakes and sees stop
+    consumed_.store(kDone, std::memory_order_release);  // a producer waiting for room wakes and stops
     consumed_.notify_one();
     if (worker_.joinable()) worker_.join();
   }
@@ -193,22 +223,21 @@ class PrimaryPipeline {
     consumed_.notify_one();
   }
   void Produce(sensor::PrimaryProcessor* pp, const io::Drive& d) {
-    const auto& recs = d.imu.records;
-    const bool has_t = !d.imu.temperature.empty(), has_st = !d.imu.status.empty();
-    sensor::NavIncrement ni;
+    DriveFeed feed(pp, d);
+    ins::ImuIncrement inc;
     ins::ImuIncrement* const ring = ring_.data();  // locals: no cache line shared with the consumer's fields
     size_t k = 0, room_until = kRing;              // slots below room_until are free to write
     auto put = [&]() -> bool {
       while (k >= room_until) {
         const size_t c = consumed_.load(std::memory_order_acquire);
-        if (c == kDone || stop_.load(std::memory_order_relaxed)) return false;
+        if (c == kDone) return false;
         room_until = c + kRing;
         if (k < room_until) break;
         produced_.store(k, std::memory_order_release);  // everything written so far is visible
         produced_.notify_one();
         consumed_.wait(c, std::memory_order_acquire);
       }
-      ring[k % kRing] = ni.increment;
+      ring[k % kRing] = inc;
       ++k;
       if (k % kBatch == 0) {
         produced_.store(k, std::memory_order_release);
@@ -216,11 +245,8 @@ class PrimaryPipeline {
       }
       return true;
     };
-    bool ok = true;
-    for (size_t i = 0; i < recs.size() && ok; ++i) {
-      if (pp->Push(recs[i], has_t ? &d.imu.temperature[i] : nullptr, has_st ? d.imu.status[i] : uint16_t{0}, &ni)) ok = put();
+    while (feed.Next(&inc) && put()) {
     }
-    if (ok && pp->Flush(&ni)) put();
     produced_.store(k | kDone, std::memory_order_release);
     produced_.notify_one();
   }
@@ -229,8 +255,7 @@ class PrimaryPipeline {
   std::vector<ins::ImuIncrement> ring_;
   size_t k_ = 0, avail_ = 0, released_ = 0;
   alignas(64) std::atomic<size_t> produced_{0};
-  alignas(64) std::atomic<size_t> consumed_{0};
-  alignas(64) std::atomic<bool> stop_{false};
+  alignas(64) std::atomic<size_t> consumed_{0};  // kDone: stop
   alignas(64) std::thread worker_;
 };
 
@@ -333,7 +358,6 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
   int64_t n_pos = 0, n_vel = 0;
   ins::NavState nav;
   const auto& recs = d.imu.records;
-  const bool has_t = !d.imu.temperature.empty(), has_st = !d.imu.status.empty();
   if (c.record_series) {
     out->nav.reserve(static_cast<size_t>(std::max(0.0, NsToS(recs.back().t_ns - tm.nav_ns)) *
                                          std::max(c.nav_output_rate_hz, 1.0)) + 16);
@@ -763,28 +787,15 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     record->increments.reserve(recs.size() / static_cast<size_t>(std::max(1, pp->rates().decimation)) + 2);
   }
   if (ex.primary_thread && given == nullptr) pipeline.emplace(&*pp, d);
-  sensor::NavIncrement ni;
-  size_t next_rec = 0, next_given = 0;
-  bool flushed = false;
+  DriveFeed feed(&*pp, d);
+  size_t next_given = 0;
   auto produce = [&](ins::ImuIncrement* inc) -> bool {
     if (given != nullptr) {
       if (next_given >= given->increments.size()) return false;
       *inc = given->increments[next_given++];
       return true;
     }
-    if (pipeline) return pipeline->Next(inc);
-    while (next_rec < recs.size()) {
-      const size_t i = next_rec++;
-      if (pp->Push(recs[i], has_t ? &d.imu.temperature[i] : nullptr, has_st ? d.imu.status[i] : uint16_t{0}, &ni)) {
-        *inc = ni.increment;
-        return true;
-      }
-    }
-    if (flushed) return false;
-    flushed = true;
-    if (!pp->Flush(&ni)) return false;
-    *inc = ni.increment;
-    return true;
+    return pipeline ? pipeline->Next(inc) : feed.Next(inc);
   };
   auto next_increment = [&](ins::ImuIncrement* inc) -> bool {
     if (!produce(inc)) return false;

@@ -242,6 +242,11 @@ class Problem {
   /// shrunk where neither side has room; *h_out holds the signed steps.
   Status ForwardJacobian(const Eigen::VectorXd& u, double step, const Evaluation& at, Eigen::MatrixXd* J,
                          std::vector<Evaluation>* plus = nullptr, Eigen::VectorXd* h_out = nullptr) const;
+  /// ForwardJacobian from `at` (*minus left empty, as LikelihoodFisherInformation
+  /// reads forward differences) or the central Jacobian (`at` unused).
+  Status Differentiate(Differences scheme, const Eigen::VectorXd& u, double step, const Evaluation& at,
+                       Eigen::MatrixXd* J, std::vector<Evaluation>* plus = nullptr,
+                       std::vector<Evaluation>* minus = nullptr, Eigen::VectorXd* h_out = nullptr) const;
 
   /// Freeze the filter's gate decisions at those of `at` (an evaluation with
   /// slots) for every later evaluation, so derivatives see the smooth model;
