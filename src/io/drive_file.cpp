@@ -8,11 +8,13 @@
 #include <xxhash.h>
 
 #include <algorithm>
+#include <array>
 #include <bit>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <memory>
+#include <thread>
 #include <type_traits>
 
 #include "sinsid/io/summary.hpp"
@@ -330,54 +332,84 @@ Expected<Drive> ReadDriveFile(const std::string& path, const LoadOptions& opt) {
   XXH3_64bits_update(trailer, hs.data(), hs.size());
   std::unique_ptr<XXH3_state_t, decltype(&XXH3_freeState)> trailer_guard(trailer, &XXH3_freeState);
 
-  // Reads one section with the expected tag and element size into `out`.
-  auto section = [&](const char tag[8], size_t elem, auto& out) -> Status {
+  // The four sections, in file order: structure first (tags, sizes,
+  // alignment), then the checksums, then the content checks.
+  struct Section {
+    const char* tag;
+    size_t elem;
+    const char* src = nullptr;
+    uint64_t count = 0, bytes = 0, stored = 0, actual = 0;
+  };
+  std::array<Section, 4> sec{{{"IMU_REC ", sizeof(ImuRecord)},
+                              {"IMU_TMP ", sizeof(ImuTemperature)},
+                              {"IMU_STA ", sizeof(uint16_t)},
+                              {"GNSS_EP ", sizeof(GnssDiskRecord)}}};
+  for (Section& x : sec) {
     char t[8];
-    const std::string name(tag, 8);
-    if (Status s = r.Raw(t, 8, "section " + name); !s) return s;
-    if (std::memcmp(t, tag, 8) != 0) return BadInput(path, 0, "section " + name, "missing or out of order");
-    uint64_t count = 0, bytes = 0;
-    if (Status s = r.Pod(&count, "section " + name); !s) return s;
-    if (Status s = r.Pod(&bytes, "section " + name); !s) return s;
-    if (count > file_size / elem + 1 || bytes != count * elem || bytes > file_size) {
+    const std::string name(x.tag, 8);
+    if (Status s = r.Raw(t, 8, "section " + name); !s) return s.error();
+    if (std::memcmp(t, x.tag, 8) != 0) return BadInput(path, 0, "section " + name, "missing or out of order");
+    if (Status s = r.Pod(&x.count, "section " + name); !s) return s.error();
+    if (Status s = r.Pod(&x.bytes, "section " + name); !s) return s.error();
+    if (x.count > file_size / x.elem + 1 || x.bytes != x.count * x.elem || x.bytes > file_size) {
       return BadInput(path, 0, "section " + name, "size fields are inconsistent (corrupt file)");
     }
-    const char* src = nullptr;
     const char* pad = nullptr;
-    if (Status s = r.Span(&src, bytes, "section " + name); !s) return s;
-    if (Status s = r.Span(&pad, (8 - bytes % 8) % 8, "section " + name); !s) return s;
-    if (reinterpret_cast<uintptr_t>(src) % alignof(double) != 0) {
+    if (Status s = r.Span(&x.src, x.bytes, "section " + name); !s) return s.error();
+    if (Status s = r.Span(&pad, (8 - x.bytes % 8) % 8, "section " + name); !s) return s.error();
+    if (reinterpret_cast<uintptr_t>(x.src) % alignof(double) != 0) {
       return BadInput(path, 0, "section " + name, "misaligned section (corrupt file)");
     }
-    uint64_t stored = 0;
-    if (Status s = r.Pod(&stored, "section " + name); !s) return s;
-    const uint64_t actual = XXH3_64bits(src, bytes);
-    if (stored != actual) return BadInput(path, 0, "section " + name, "checksum mismatch (corrupt file)");
-    XXH3_64bits_update(trailer, &actual, sizeof actual);
-    // Zero-copy: the samples stay in the mapped page cache (see sample_array.hpp).
-    using T = typename std::decay_t<decltype(out)>::value_type;
-    T* first = reinterpret_cast<T*>(const_cast<char*>(src));
-    if constexpr (std::is_same_v<std::decay_t<decltype(out)>, SampleArray<T>>) {
-      out = SampleArray<T>::View(mapping, first, count);
-    } else {
-      out.assign(first, first + count);
-    }
-    return {};
-  };
-  std::vector<GnssDiskRecord> g;
-  if (Status s = section("IMU_REC ", sizeof(ImuRecord), d.imu.records); !s) return s.error();
-  if (Status s = section("IMU_TMP ", sizeof(ImuTemperature), d.imu.temperature); !s) return s.error();
-  if (Status s = section("IMU_STA ", sizeof(uint16_t), d.imu.status); !s) return s.error();
-  if (Status s = section("GNSS_EP ", sizeof(GnssDiskRecord), g); !s) return s.error();
+    if (Status s = r.Pod(&x.stored, "section " + name); !s) return s.error();
+  }
   char end[8];
   uint64_t th = 0;
   if (Status s = r.Raw(end, 8, "trailer"); !s) return s.error();
   if (std::memcmp(end, "END     ", 8) != 0) return BadInput(path, 0, "trailer", "missing end marker");
   if (Status s = r.Pod(&th, "trailer"); !s) return s.error();
-  if (th != XXH3_64bits_digest(trailer)) return BadInput(path, 0, "trailer", "checksum mismatch (corrupt file)");
+
+  // Zero-copy: the samples stay in the mapped page cache (see sample_array.hpp).
+  auto view = [&](const Section& x, auto& out) {
+    using T = typename std::decay_t<decltype(out)>::value_type;
+    T* first = reinterpret_cast<T*>(const_cast<char*>(x.src));
+    if constexpr (std::is_same_v<std::decay_t<decltype(out)>, SampleArray<T>>) {
+      out = SampleArray<T>::View(mapping, first, x.count);
+    } else {
+      out.assign(first, first + x.count);
+    }
+  };
+  auto hash = [](Section& x) { x.actual = XXH3_64bits(x.src, x.bytes); };
+  // LoadOptions::check_threads: the IMU records and temperatures (nearly
+  // all the bytes) are hashed on a second thread while this one hashes the
+  // rest and checks the content, which takes about as long. The same
+  // checks, reported in the same order as serially: a checksum mismatch
+  // (file order) before any content error.
+  std::thread imu_hash;
+  if (opt.check_threads >= 2 && sec[0].bytes >= (size_t{8} << 20)) {
+    imu_hash = std::thread([&] {
+      hash(sec[0]);
+      hash(sec[1]);
+    });
+  } else {
+    hash(sec[0]);
+    hash(sec[1]);
+  }
+  for (size_t k = 2; k < sec.size(); ++k) hash(sec[k]);
+  std::vector<GnssDiskRecord> g;
+  view(sec[0], d.imu.records);
+  view(sec[1], d.imu.temperature);
+  view(sec[2], d.imu.status);
+  view(sec[3], g);
   d.gnss.resize(g.size());
   for (size_t i = 0; i < g.size(); ++i) d.gnss[i] = FromDisk(g[i]);
-  if (Status s = ValidateDrive(d, path, opt); !s) return s.error();
+  const Status content = ValidateDrive(d, path, opt);
+  if (imu_hash.joinable()) imu_hash.join();
+  for (const Section& x : sec) {
+    if (x.stored != x.actual) return BadInput(path, 0, "section " + std::string(x.tag, 8), "checksum mismatch (corrupt file)");
+    XXH3_64bits_update(trailer, &x.actual, sizeof x.actual);
+  }
+  if (th != XXH3_64bits_digest(trailer)) return BadInput(path, 0, "trailer", "checksum mismatch (corrupt file)");
+  if (!content) return content.error();
   // The stored content digest, when present and well formed (64 lower-case
   // hex digits); anything else is ignored and the digest computed on demand.
   if (auto it = h.find("content_sha256"); it != h.end() && it->is_string()) {

@@ -151,6 +151,34 @@ void FindGaps(const Drive& drive, const LoadOptions& opt, LoadReport* report) {
   GapsOf(t, drive.meta.gnss_rate_hz, opt.gap_factor, "gnss", &report->gnss_gaps);
 }
 
+namespace {
+
+/// The first record i >= 1 of the fast pre-scan that is not strictly later
+/// than its predecessor, or not finite and within the limits (for
+/// increments: the limit times the step), else n. One instantiation per
+/// signal type, so that rate data skip the step.
+template <bool kGyroInc, bool kAccelInc>
+size_t FirstSuspicious(const ImuRecord* recs, size_t n, double wmax, double fmax) {
+  for (size_t i = 1; i < n; ++i) {
+    const ImuRecord& r = recs[i];
+    const TimeNs t_prev_ns = recs[i - 1].t_ns;
+    double gl = wmax, al = fmax;
+    if constexpr (kGyroInc || kAccelInc) {
+      const double dt = NsToS(r.t_ns - t_prev_ns);
+      if constexpr (kGyroInc) gl = wmax * dt;
+      if constexpr (kAccelInc) al = fmax * dt;
+    }
+    // Written so that NaN fails the comparisons.
+    const bool ok = (r.t_ns > t_prev_ns) & (std::abs(r.gyro[0]) <= gl) & (std::abs(r.gyro[1]) <= gl) &
+                    (std::abs(r.gyro[2]) <= gl) & (std::abs(r.accel[0]) <= al) & (std::abs(r.accel[1]) <= al) &
+                    (std::abs(r.accel[2]) <= al);
+    if (!ok) return i;
+  }
+  return n;
+}
+
+}  // namespace
+
 Status ValidateDrive(const Drive& drive, const std::string& file, const LoadOptions& opt) {
   const auto& imu = drive.imu;
   const size_t n = imu.records.size();
@@ -172,27 +200,24 @@ Status ValidateDrive(const Drive& drive, const std::string& file, const LoadOpti
   // Fast pre-scan: all records strictly increasing in time, finite and within
   // the limits (rates for increments judged against the step). The detailed
   // per-record checks below run only from the first suspicious record on.
+  const bool gi = imu.gyro_signal == GyroSignal::kAngleIncrement_rad;
+  const bool ai = imu.accel_signal == AccelSignal::kVelocityIncrement_mps;
+  const double wmax = opt.max_abs_rate_radps, fmax = opt.max_abs_specific_force_mps2;
+  const ImuRecord* recs = imu.records.data();
   size_t first_bad = n;
-  {
-    const bool gi = imu.gyro_signal == GyroSignal::kAngleIncrement_rad;
-    const bool ai = imu.accel_signal == AccelSignal::kVelocityIncrement_mps;
-    const double wmax = opt.max_abs_rate_radps, fmax = opt.max_abs_specific_force_mps2;
-    for (size_t i = 0; i < n; ++i) {
-      const ImuRecord& r = imu.records[i];
-      const double dt = i > 0 ? NsToS(r.t_ns - imu.records[i - 1].t_ns) : 0.0;
-      bool ok = i == 0 || r.t_ns > imu.records[i - 1].t_ns;
-      const double gl = gi ? wmax * dt : wmax, al = ai ? fmax * dt : fmax;
-      for (int k = 0; k < 3; ++k) {
-        // Written so that NaN fails the comparison; the first increment is
-        // only checked for finiteness (its interval is unknown).
-        ok &= std::abs(r.gyro[k]) <= gl || (i == 0 && gi && std::isfinite(r.gyro[k]));
-        ok &= std::abs(r.accel[k]) <= al || (i == 0 && ai && std::isfinite(r.accel[k]));
-      }
-      if (!ok) {
-        first_bad = i;
-        break;
-      }
+  if (n > 0) {
+    // The first increment is only checked for finiteness (its interval is unknown).
+    const ImuRecord& r = recs[0];
+    bool ok = true;
+    for (int k = 0; k < 3; ++k) {  // written so that NaN fails the comparison
+      ok &= gi ? std::isfinite(r.gyro[k]) : std::abs(r.gyro[k]) <= wmax;
+      ok &= ai ? std::isfinite(r.accel[k]) : std::abs(r.accel[k]) <= fmax;
     }
+    first_bad = ok ? (gi ? (ai ? FirstSuspicious<true, true>(recs, n, wmax, fmax)
+                            : FirstSuspicious<true, false>(recs, n, wmax, fmax))
+                         : (ai ? FirstSuspicious<false, true>(recs, n, wmax, fmax)
+                               : FirstSuspicious<false, false>(recs, n, wmax, fmax)))
+                   : 0;
   }
   ImuRecordChecker ic(opt, imu.gyro_signal, imu.accel_signal);
   if (first_bad > 0 && first_bad < n) ic.Accept(imu.records[first_bad - 1]);
@@ -200,12 +225,14 @@ Status ValidateDrive(const Drive& drive, const std::string& file, const LoadOpti
     if (Status s = ic.Check(imu.records[i], file, 0); !s) return at(s, "imu record", i);
     ic.Accept(imu.records[i]);
   }
+  const ImuTemperature* temps = imu.temperature.data();
+  const double t_min = opt.min_temperature_degC, t_max = opt.max_temperature_degC;
   for (size_t i = 0; i < imu.temperature.size(); ++i) {
-    const ImuTemperature& t = imu.temperature[i];
+    const ImuTemperature& t = temps[i];
     bool ok = true;
-    for (int k = 0; k < 3; ++k) {
-      ok &= t.gyro_degC[k] >= opt.min_temperature_degC && t.gyro_degC[k] <= opt.max_temperature_degC;
-      ok &= t.accel_degC[k] >= opt.min_temperature_degC && t.accel_degC[k] <= opt.max_temperature_degC;
+    for (int k = 0; k < 3; ++k) {  // NaN fails
+      ok &= (t.gyro_degC[k] >= t_min) & (t.gyro_degC[k] <= t_max) & (t.accel_degC[k] >= t_min) &
+            (t.accel_degC[k] <= t_max);
     }
     if (ok) continue;
     if (Status s = ic.CheckTemperature(t, file, 0); !s) return at(s, "imu record", i);

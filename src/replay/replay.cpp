@@ -175,18 +175,34 @@ class DriveFeed {
   bool flushed_ = false;
 };
 
-// Primary processing on its own thread (ReplayExecution::primary_thread): a
-// ring of kRing increments (512 kB, cache-resident), filled in order; each
-// side publishes its count every kBatch increments and sleeps (futex) only
-// when the ring is empty or full. The navigation reads the same increments
-// in the same order as inline.
+// Primary processing on two threads (ReplayExecution::primary_thread). The
+// worker runs the first stage of Push() (robust filter, smoother:
+// PrimaryProcessor::Clean) on every record; this thread runs the second
+// (compensation, integration, decimation: Integrate) as it reads them, so the
+// two cores share the work (the second stage is about a quarter of it).
+// Nearly every record goes through the first stage unchanged, and this
+// thread rebuilds those from the drive itself (PassThrough; the mapped drive
+// is read-only, shared without cache-line transfers). Only the others cross
+// between the cores: a ring of kRing exceptions (dropped, first, gap, faulty
+// or smoothed samples), in order, and the worker's progress. Each side
+// publishes every kBatch records and sleeps (futex) only when it cannot go
+// on, until kWake more. Integrate() sees the samples of Push() in the same
+// order: the same increments, bit for bit.
 class PrimaryPipeline {
  public:
-  static constexpr size_t kRing = 8192, kBatch = 256;
+  static constexpr size_t kRing = 4096, kBatch = 256, kWake = 2048;
   static constexpr size_t kDone = size_t{1} << 63;
 
-  PrimaryPipeline(sensor::PrimaryProcessor* pp, const io::Drive& d) : ring_(kRing) {
-    worker_ = std::thread([this, pp, &d] { Produce(pp, d); });
+  /// Worth a thread only when most records pass through unchanged: with the
+  /// smoothed signal fed to navigation every record would cross.
+  static bool Suits(const sensor::PrimaryProcessor& pp) {
+    const auto& sm = pp.config().smoothing;
+    return !(sm.enabled && sm.apply_to_navigation);
+  }
+
+  PrimaryPipeline(sensor::PrimaryProcessor* pp, const io::Drive& d)
+      : pp_(pp), d_(d), has_t_(!d.imu.temperature.empty()), ring_(kRing) {
+    worker_ = std::thread([this] { Produce(); });
   }
   ~PrimaryPipeline() { Join(); }
   PrimaryPipeline(const PrimaryPipeline&) = delete;
@@ -194,68 +210,127 @@ class PrimaryPipeline {
 
   /// The next increment; false at the end.
   bool Next(ins::ImuIncrement* inc) {
-    while (k_ >= avail_) {
-      const size_t v = produced_.load(std::memory_order_acquire);
-      avail_ = v & ~kDone;
-      if (k_ < avail_) break;
-      if ((v & kDone) != 0) return false;
-      Release();  // all read so far: let the producer refill
-      produced_.wait(v, std::memory_order_acquire);
+    const auto& recs = d_.imu.records;
+    for (;;) {
+      if (i_ >= seen_ && !Wait()) {
+        if (flushed_) return false;
+        flushed_ = true;
+        if (!pp_->Flush(&ni_)) return false;
+        *inc = ni_.increment;
+        return true;
+      }
+      const size_t i = i_++;
+      bool emitted = false;
+      if (e_ < exceptions_seen_ && ring_[e_ % kRing].index == i) {
+        const Exception& x = ring_[e_ % kRing];  // ours until released (after Integrate read it)
+        ++e_;
+        if (x.dropped) continue;
+        t_prev_ns_ = x.sample.t_ns;
+        emitted = pp_->Integrate(x.sample, &ni_);
+        if (e_ - released_ >= kBatch) Release();
+      } else {
+        emitted = pp_->IntegratePassThrough(recs[i], has_t_ ? &d_.imu.temperature[i] : nullptr, t_prev_ns_, &ni_);
+        t_prev_ns_ = recs[i].t_ns;
+      }
+      if (emitted) {
+        *inc = ni_.increment;
+        return true;
+      }
     }
-    *inc = ring_[k_ % kRing];
-    ++k_;
-    if (k_ % kBatch == 0) Release();
-    return true;
   }
   /// Stops the producer (early return: it stops when the ring is full) and
   /// waits for it; after this the processor's fault log may be read.
   void Join() {
-    consumed_.store(kDone, std::memory_order_release);  // a producer waiting for room wakes and stops
+    consumed_.store(kDone);  // a producer waiting for room wakes and stops
     consumed_.notify_one();
     if (worker_.joinable()) worker_.join();
   }
 
  private:
-  void Release() {
-    if (k_ == released_) return;
-    released_ = k_;
-    consumed_.store(k_, std::memory_order_release);
-    consumed_.notify_one();
-  }
-  void Produce(sensor::PrimaryProcessor* pp, const io::Drive& d) {
-    DriveFeed feed(pp, d);
-    ins::ImuIncrement inc;
-    ins::ImuIncrement* const ring = ring_.data();  // locals: no cache line shared with the consumer's fields
-    size_t k = 0, room_until = kRing;              // slots below room_until are free to write
-    auto put = [&]() -> bool {
-      while (k >= room_until) {
-        const size_t c = consumed_.load(std::memory_order_acquire);
-        if (c == kDone) return false;
-        room_until = c + kRing;
-        if (k < room_until) break;
-        produced_.store(k, std::memory_order_release);  // everything written so far is visible
-        produced_.notify_one();
-        consumed_.wait(c, std::memory_order_acquire);
-      }
-      ring[k % kRing] = inc;
-      ++k;
-      if (k % kBatch == 0) {
-        produced_.store(k, std::memory_order_release);
-        produced_.notify_one();
-      }
-      return true;
-    };
-    while (feed.Next(&inc) && put()) {
+  struct Exception {
+    size_t index = 0;      // record index
+    bool dropped = false;  // Clean() dropped it (time order)
+    sensor::CleanSample sample;
+  };
+
+  /// Waits until the worker is past record i_; false at the end.
+  bool Wait() {
+    for (;;) {
+      const size_t v = progress_.load();
+      seen_ = v & ~kDone;
+      exceptions_seen_ = exceptions_.load();  // after progress_: every exception below seen_
+      if (i_ < seen_) return true;
+      if ((v & kDone) != 0) return false;
+      Release();  // all read so far: let the producer refill
+      // Sleep until kWake more records (or the end); the worker wakes this
+      // side only then. The seq_cst store/load pairs with the worker's, so
+      // one of the two sees the other's write (no lost wake-up).
+      wanted_.store(i_ + kWake);
+      const size_t w = progress_.load();
+      if ((w & kDone) != 0 || (w & ~kDone) >= i_ + kWake) continue;
+      progress_.wait(w);
     }
-    produced_.store(k | kDone, std::memory_order_release);
-    produced_.notify_one();
+  }
+  void Release() {
+    if (e_ == released_) return;
+    released_ = e_;
+    consumed_.store(e_);
+    if (e_ >= room_wanted_.load()) consumed_.notify_one();
+  }
+  void Produce() {
+    sensor::PrimaryProcessor* const pp = pp_;
+    Exception* const ring = ring_.data();  // locals: no cache line shared with the consumer's fields
+    const auto& recs = d_.imu.records;
+    const auto* temps = has_t_ ? d_.imu.temperature.data() : nullptr;
+    const auto* status = d_.imu.status.empty() ? nullptr : d_.imu.status.data();
+    size_t e = 0, room_until = kRing;  // exception slots below room_until are free to write
+    for (size_t i = 0; i < recs.size(); ++i) {
+      while (e >= room_until) {
+        const size_t c = consumed_.load();
+        if (c == kDone) return;
+        room_until = c + kRing;
+        if (e < room_until) break;
+        Publish(i, e, true);  // everything written so far is visible
+        room_wanted_.store(e - kRing + kWake);  // sleep until kWake slots are free
+        const size_t c2 = consumed_.load();
+        if (c2 == kDone || c2 + kRing >= e + kWake) continue;
+        consumed_.wait(c2);
+      }
+      Exception& x = ring[e % kRing];
+      const bool kept = pp->Clean(recs[i], temps != nullptr ? temps + i : nullptr, status != nullptr ? status[i] : 0,
+                                  &x.sample);
+      if (!kept || !x.sample.passed_through) {
+        x.index = i;
+        x.dropped = !kept;
+        ++e;
+      }
+      if ((i + 1) % kBatch == 0) Publish(i + 1, e, false);
+    }
+    exceptions_.store(e);
+    progress_.store(recs.size() | kDone);
+    progress_.notify_one();
+  }
+  void Publish(size_t progress, size_t exceptions, bool wake) {
+    exceptions_.store(exceptions);  // before progress_ (read in the other order)
+    progress_.store(progress);
+    if (wake || progress >= wanted_.load()) progress_.notify_one();
   }
 
-  // Consumer, shared, and producer fields on separate cache lines (no false sharing).
-  std::vector<ins::ImuIncrement> ring_;
-  size_t k_ = 0, avail_ = 0, released_ = 0;
-  alignas(64) std::atomic<size_t> produced_{0};
-  alignas(64) std::atomic<size_t> consumed_{0};  // kDone: stop
+  sensor::PrimaryProcessor* const pp_;
+  const io::Drive& d_;
+  const bool has_t_;
+  std::vector<Exception> ring_;
+  // Consumer fields, then the producer's and the consumer's atomics, each on
+  // its own cache line (no false sharing).
+  size_t i_ = 0, seen_ = 0, e_ = 0, exceptions_seen_ = 0, released_ = 0;
+  TimeNs t_prev_ns_ = 0;
+  bool flushed_ = false;
+  sensor::NavIncrement ni_;
+  alignas(64) std::atomic<size_t> progress_{0};  // records the worker is past; kDone: all
+  std::atomic<size_t> exceptions_{0};            // exceptions written
+  std::atomic<size_t> room_wanted_{0};           // the worker sleeps until consumed_ reaches it
+  alignas(64) std::atomic<size_t> consumed_{0};  // exceptions read; kDone: stop
+  std::atomic<size_t> wanted_{0};                // the consumer sleeps until progress_ reaches it
   alignas(64) std::thread worker_;
 };
 
@@ -786,7 +861,7 @@ Status Run(const io::Drive& d, const ReplayConfig& c, const ReferenceTrajectory*
     record->increments.clear();
     record->increments.reserve(recs.size() / static_cast<size_t>(std::max(1, pp->rates().decimation)) + 2);
   }
-  if (ex.primary_thread && given == nullptr) pipeline.emplace(&*pp, d);
+  if (ex.primary_thread && given == nullptr && PrimaryPipeline::Suits(*pp)) pipeline.emplace(&*pp, d);
   DriveFeed feed(&*pp, d);
   size_t next_given = 0;
   auto produce = [&](ins::ImuIncrement* inc) -> bool {

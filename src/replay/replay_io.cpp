@@ -7,6 +7,7 @@
 #include <memory>
 #include <string>
 #include <string_view>
+#include <thread>
 
 #include "sinsid/io/drive_file.hpp"
 #include "sinsid/io/summary.hpp"
@@ -278,6 +279,11 @@ nlohmann::json ToJson(const ReplayConfig& c) {
   return j;
 }
 
+namespace {
+Status WriteOtherOutputs(const ReplayResult& r, const ReplayConfig& cfg, const io::Drive& drive, const std::string& dir,
+                         double wall_time_s);
+}  // namespace
+
 Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const io::Drive& drive,
                           const std::string& dir, bool overwrite, double wall_time_s) {
   namespace fs = std::filesystem;
@@ -304,10 +310,25 @@ Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const 
     }
     return f.Close();
   };
-  if (Status st = write_nav("nav.csv", r.nav); !st) return st;
-  if (cfg.output_smoothed) {
-    if (Status st = write_nav("nav_smoothed.csv", r.nav_smoothed); !st) return st;
-  }
+  // nav.csv (and nav_smoothed.csv), about half of the writing, on a second
+  // thread while this one writes the rest; the same bytes, and an error is
+  // reported in the serial order (the navigation files first).
+  Status nav_status;
+  std::thread nav_writer([&] {
+    nav_status = write_nav("nav.csv", r.nav);
+    if (nav_status && cfg.output_smoothed) nav_status = write_nav("nav_smoothed.csv", r.nav_smoothed);
+  });
+  const Status rest = WriteOtherOutputs(r, cfg, drive, dir, wall_time_s);
+  nav_writer.join();
+  if (!nav_status) return nav_status;
+  return rest;
+}
+
+namespace {
+
+Status WriteOtherOutputs(const ReplayResult& r, const ReplayConfig& cfg, const io::Drive& drive, const std::string& dir,
+                         double wall_time_s) {
+  namespace fs = std::filesystem;
   {
     CsvFile f;
     if (Status st = f.Open(fs::path(dir) / "sensor_estimates.csv"); !st) return st;
@@ -432,4 +453,5 @@ Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const 
   return {};
 }
 
+}  // namespace
 }  // namespace sinsid::replay

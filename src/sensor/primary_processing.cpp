@@ -421,8 +421,11 @@ __attribute__((always_inline)) inline bool PrimaryProcessor::FilterFast(const do
 // ---------------------------------------------------------------------------
 // Per-sample processing
 
-SINSID_PP_HOT_CLONES bool PrimaryProcessor::Push(const io::ImuRecord& r, const io::ImuTemperature* temperature,
-                                                 uint16_t status, NavIncrement* out) {
+// First stage (PP §3-5, §4): time checks, robust digital filter, smoother;
+// writes every field of *out but nav_in (NavInput()).
+__attribute__((always_inline)) inline bool PrimaryProcessor::CleanImpl(const io::ImuRecord& r,
+                                                                       const io::ImuTemperature* temperature,
+                                                                       uint16_t status, CleanSample* out) {
   using pp::Lanes;
   auto& st = *s_;
   const auto& P = st.p;
@@ -453,14 +456,6 @@ SINSID_PP_HOT_CLONES bool PrimaryProcessor::Push(const io::ImuRecord& r, const i
       pp::LogGap(P.dropout, st.log, t_prev_ns_, dt_ns, index);  // PP §5.4
     }
   }
-  if (temperature != nullptr && cfg_.calibration.enabled) {
-    // PP §2: re-evaluated only when a temperature moved by more than the threshold.
-    if (pp::TemperatureMoved(st.comp, *temperature, cfg_.calibration.temperature_update_threshold_degC)) {
-      pp::UpdateCompensation(st.comp, calibration_, cfg_.calibration, 0, temperature->gyro_degC, false);
-      pp::UpdateCompensation(st.comp, calibration_, cfg_.calibration, 1, temperature->accel_degC, false);
-    }
-  }
-
   const double dt_s = NsToS(dt_ns);
   if (dt_ns != inv_dt_ns_) {  // 1/dt cached: the time step is nearly always the same
     inv_dt_ns_ = dt_ns;
@@ -496,7 +491,6 @@ SINSID_PP_HOT_CLONES bool PrimaryProcessor::Push(const io::ImuRecord& r, const i
   }
 
   // Robust digital filter (PP §3, §5): all channels at once, else per channel.
-  bool any_fault = false;
   uint8_t mask = 0;
   const bool fast = fast_ready_ && (cfg_.robust_filter_enabled
                                         ? !gap && !gyro_invalid && !accel_invalid && FilterFast(y, u, r.t_ns, index)
@@ -512,10 +506,7 @@ SINSID_PP_HOT_CLONES bool PrimaryProcessor::Push(const io::ImuRecord& r, const i
                                          &diag_.predicted[cu], &diag_.fault[cu]);
       diag_.cleaned[cu] = clean;
       diag_.z[cu] = std::isfinite(u[cu]) ? (u[cu] - diag_.predicted[cu]) * f.predictor.inv_scale[cu] : 0.0;
-      if (diag_.fault[cu] >= 0) {
-        any_fault = true;
-        mask = static_cast<uint8_t>(mask | (1u << c));
-      }
+      if (diag_.fault[cu] >= 0) mask = static_cast<uint8_t>(mask | (1u << c));
     }
     if (!fast_ready_) UpdateFastReady();
     pp::UpdateSchedule(f.gof, P.gof);
@@ -526,41 +517,150 @@ SINSID_PP_HOT_CLONES bool PrimaryProcessor::Push(const io::ImuRecord& r, const i
   } else {
     diag_.smoothed = diag_.cleaned;
   }
-  const auto& nav_in = smooth_nav ? diag_.smoothed : diag_.cleaned;
+  out->t_ns = r.t_ns;
+  out->dt_s = dt_s;
+  out->temperature = temperature;
+  out->fault_mask = mask;  // != 0 exactly when some channel is faulty
+  out->gap = gap;
+  out->first = !has_prev_;
+  // The fast paths leave every channel as recorded (cleaned = u, no fault;
+  // no gap with the filter on, none flagged with it off).
+  out->passed_through = fast && !smooth_nav && has_prev_ && !gap;
+  has_prev_ = true;
+  t_prev_ns_ = r.t_ns;
+  return true;
+}
+
+// PP §2: the compensation is re-evaluated only when a temperature moved by
+// more than the threshold. The first step of the second stage.
+__attribute__((always_inline)) inline void PrimaryProcessor::UpdateTemperatureImpl(
+    const io::ImuTemperature* temperature) {
+  if (temperature == nullptr || !cfg_.calibration.enabled) return;
+  auto& comp = s_->comp;
+  if (pp::TemperatureMoved(comp, *temperature, cfg_.calibration.temperature_update_threshold_degC)) {
+    pp::UpdateCompensation(comp, calibration_, cfg_.calibration, 0, temperature->gyro_degC, false);
+    pp::UpdateCompensation(comp, calibration_, cfg_.calibration, 1, temperature->accel_degC, false);
+  }
+}
+
+// Second stage (PP §2, §6): thermal re-evaluation, calibration and mounting,
+// raw-rate integration, decimation, on the navigation input u as three
+// (gyro, accel) packets. Its state (comp, dec) is not touched by the first
+// stage.
+__attribute__((always_inline)) inline bool PrimaryProcessor::IntegrateImpl(const std::array<pp::Lanes, 3>& u,
+                                                                           TimeNs t_ns, double dt_s,
+                                                                           const io::ImuTemperature* temperature,
+                                                                           uint8_t fault_mask, bool gap, bool first,
+                                                                           NavIncrement* out) {
+  using pp::Lanes;
+  auto& st = *s_;
+  UpdateTemperatureImpl(temperature);
 
   // Calibration and mounting (PP eq. 2.2), gyro and accel in the two lanes.
   std::array<Lanes, 3> rate;
-  pp::Compensate(st.comp, nav_in, &rate);
+  pp::CompensateLanes(st.comp, u, &rate);
 
   auto& dec = st.dec;
-  if (!has_prev_) {
+  dec.t_last_ns = t_ns;
+  if (first) {
     // First record: its increment covers an unknown interval; it only initializes.
-    has_prev_ = true;
-    t_prev_ns_ = r.t_ns;
-    dec.interval_start_ns = r.t_ns;
+    dec.interval_start_ns = t_ns;
     dec.rate_prev = rate;
     return false;
   }
 
   // Raw increments, coning and sculling at the raw rate (PP §6.1, eq. 6.3).
+  const bool gyro_inc = stream_.gyro_signal == io::GyroSignal::kAngleIncrement_rad;
+  const bool accel_inc = stream_.accel_signal == io::AccelSignal::kVelocityIncrement_mps;
   pp::Integrate(dec, cfg_.decimation, gyro_inc, accel_inc, rate, dt_s);
-  t_prev_ns_ = r.t_ns;
   ++dec.n_in_interval;
-  if (any_fault) ++dec.faulty_in_interval;
-  dec.mask_in_interval = static_cast<uint8_t>(dec.mask_in_interval | mask);
+  if (fault_mask != 0) ++dec.faulty_in_interval;
+  dec.mask_in_interval = static_cast<uint8_t>(dec.mask_in_interval | fault_mask);
   dec.gap_in_interval = dec.gap_in_interval || gap;
 
   if (dec.n_in_interval >= static_cast<uint32_t>(rates_.decimation)) {
-    pp::EmitInterval(dec, cfg_.decimation.coning_sculling, r.t_ns, out);  // PP eq. (6.4)
+    pp::EmitInterval(dec, cfg_.decimation.coning_sculling, t_ns, out);  // PP eq. (6.4)
     return true;
   }
   return false;
 }
 
+__attribute__((always_inline)) inline bool PrimaryProcessor::IntegrateImpl(const CleanSample& s, NavIncrement* out) {
+  using pp::Lanes;
+  const auto& u = s.nav_in;
+  return IntegrateImpl({Lanes(u[0], u[3]), Lanes(u[1], u[4]), Lanes(u[2], u[5])}, s.t_ns, s.dt_s, s.temperature,
+                       s.fault_mask, s.gap, s.first, out);
+}
+
+// Push() takes the navigation input straight from the first stage's
+// arrays (no copy through CleanSample::nav_in).
+SINSID_PP_HOT_CLONES bool PrimaryProcessor::Push(const io::ImuRecord& r, const io::ImuTemperature* temperature,
+                                                 uint16_t status, NavIncrement* out) {
+  using pp::Lanes;
+  CleanSample s;
+  if (!CleanImpl(r, temperature, status, &s)) return false;
+  const auto& u = NavInput();
+  return IntegrateImpl({Lanes(u[0], u[3]), Lanes(u[1], u[4]), Lanes(u[2], u[5])}, s.t_ns, s.dt_s, s.temperature,
+                       s.fault_mask, s.gap, s.first, out);
+}
+
+SINSID_PP_HOT_CLONES bool PrimaryProcessor::Clean(const io::ImuRecord& r, const io::ImuTemperature* temperature,
+                                                  uint16_t status, CleanSample* out) {
+  if (!CleanImpl(r, temperature, status, out)) return false;
+  out->nav_in = NavInput();
+  return true;
+}
+
+SINSID_PP_HOT_CLONES bool PrimaryProcessor::Integrate(const CleanSample& s, NavIncrement* out) {
+  return IntegrateImpl(s, out);
+}
+
+__attribute__((always_inline)) inline void PrimaryProcessor::PassThroughImpl(const io::ImuRecord& r,
+                                                                             const io::ImuTemperature* temperature,
+                                                                             TimeNs t_prev_ns, CleanSample* out) const {
+  // The arithmetic of Clean(): dt_s = NsToS(dt_ns), u = y * (1 / dt_s) for
+  // increments, else y (one IEEE product per element, as its packets).
+  const double dt_s = NsToS(r.t_ns - t_prev_ns);
+  const double inv_dt = 1.0 / dt_s;
+  const double gs = stream_.gyro_signal == io::GyroSignal::kAngleIncrement_rad ? inv_dt : 1.0;
+  const double as = stream_.accel_signal == io::AccelSignal::kVelocityIncrement_mps ? inv_dt : 1.0;
+  out->t_ns = r.t_ns;
+  out->dt_s = dt_s;
+  for (int k = 0; k < 3; ++k) {
+    out->nav_in[static_cast<size_t>(k)] = r.gyro[k] * gs;
+    out->nav_in[static_cast<size_t>(k + 3)] = r.accel[k] * as;
+  }
+  out->temperature = temperature;
+  out->fault_mask = 0;
+  out->gap = false;
+  out->first = false;
+  out->passed_through = true;
+}
+
+void PrimaryProcessor::PassThrough(const io::ImuRecord& r, const io::ImuTemperature* temperature, TimeNs t_prev_ns,
+                                   CleanSample* out) const {
+  PassThroughImpl(r, temperature, t_prev_ns, out);
+}
+
+// PassThrough() and Integrate() with the packets built in registers (the
+// same products as PassThroughImpl, no round trip through memory).
+SINSID_PP_HOT_CLONES bool PrimaryProcessor::IntegratePassThrough(const io::ImuRecord& r,
+                                                                 const io::ImuTemperature* temperature,
+                                                                 TimeNs t_prev_ns, NavIncrement* out) {
+  using pp::Lanes;
+  const double dt_s = NsToS(r.t_ns - t_prev_ns);
+  const double inv_dt = 1.0 / dt_s;
+  const Lanes scale(stream_.gyro_signal == io::GyroSignal::kAngleIncrement_rad ? inv_dt : 1.0,
+                    stream_.accel_signal == io::AccelSignal::kVelocityIncrement_mps ? inv_dt : 1.0);
+  return IntegrateImpl({Lanes(r.gyro[0], r.accel[0]) * scale, Lanes(r.gyro[1], r.accel[1]) * scale,
+                        Lanes(r.gyro[2], r.accel[2]) * scale},
+                       r.t_ns, dt_s, temperature, 0, false, false, out);
+}
+
 bool PrimaryProcessor::Flush(NavIncrement* out) {
   auto& dec = s_->dec;
   if (dec.n_in_interval == 0) return false;
-  pp::EmitInterval(dec, cfg_.decimation.coning_sculling, t_prev_ns_, out);
+  pp::EmitInterval(dec, cfg_.decimation.coning_sculling, dec.t_last_ns, out);
   return true;
 }
 

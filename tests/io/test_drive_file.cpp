@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iterator>
 
@@ -177,6 +178,45 @@ TEST(DriveFile, DetectsCorruptionAndTruncation) {
   write("definitely not a drive");
   EXPECT_NE(ReadDriveFile(path).error().ToString().find("not a sinsid drive file"), std::string::npos);
   EXPECT_EQ(ReadDriveFile((dir / "absent.sdrv").string()).error().ExitStatus(), 1);
+}
+
+// LoadOptions::check_threads = 2 (the CLI replay): the IMU sections are
+// hashed on a second thread. The same drive, and the same error for a
+// corrupt file, as the serial checks.
+TEST(DriveFile, ThreadedChecksGiveTheSameDriveAndErrors) {
+  const auto dir = test::ScratchDir("drive_file_threads");
+  const std::string path = (dir / "d.sdrv").string();
+  const Drive d = SmallDrive(200'000, 100);  // 11 MB of records: above the threshold of the threaded hash
+  ASSERT_TRUE(WriteDriveFile(d, path, false).ok());
+  LoadOptions two;
+  two.check_threads = 2;
+  auto a = ReadDriveFile(path);
+  auto b = ReadDriveFile(path, two);
+  ASSERT_TRUE(a.ok() && b.ok()) << (b.ok() ? "" : b.error().ToString());
+  ASSERT_EQ(a->imu.records.size(), b->imu.records.size());
+  EXPECT_EQ(0, std::memcmp(a->imu.records.data(), b->imu.records.data(), a->imu.records.size() * sizeof(ImuRecord)));
+  EXPECT_EQ(a->content_sha256, b->content_sha256);
+  EXPECT_EQ(a->gnss.size(), b->gnss.size());
+  std::string bytes;
+  {
+    std::ifstream in(path, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  // A flipped bit early in the records, late in the records (temperatures
+  // follow), and in the last section.
+  for (size_t at : {bytes.size() / 10, bytes.size() * 6 / 10, bytes.size() - 200}) {
+    std::string flipped = bytes;
+    flipped[at] ^= 0x10;
+    {
+      std::ofstream out(path, std::ios::binary | std::ios::trunc);
+      out.write(flipped.data(), static_cast<std::streamsize>(flipped.size()));
+    }
+    auto x = ReadDriveFile(path);
+    auto y = ReadDriveFile(path, two);
+    ASSERT_FALSE(x.ok() || y.ok()) << at;
+    EXPECT_EQ(x.error().ToString(), y.error().ToString());
+    EXPECT_NE(y.error().ToString().find("checksum mismatch"), std::string::npos) << y.error().ToString();
+  }
 }
 
 TEST(DriveFile, WriterRejectsInvalidDrive) {

@@ -133,6 +133,34 @@ TEST(Replay, PrimaryThreadGivesTheSameBits) {
   ASSERT_TRUE(a.ok() && t1.ok() && t2.ok());
   EXPECT_TRUE(SameNav(*a, *t1));
   EXPECT_TRUE(SameNav(*a, *t2));
+  // A drive with exceptions for the ring between the threads: spikes, a
+  // record back in time (dropped), NaN, and an invalid stretch longer than
+  // the ring (every record of it crosses; the worker waits for room).
+  {
+    io::Drive bad = s.drive;
+    auto& r = bad.imu.records;
+    const size_t n = r.size();
+    for (size_t i = 5000; i < n; i += 3001) r[i].gyro[i % 3] += 0.05;
+    r[n / 2].t_ns = r[n / 2 - 1].t_ns;
+    r[n / 3].accel[1] = std::nan("");
+    bad.imu.status.clear();
+    bad.imu.status.resize(n, 0);
+    for (size_t i = n / 4; i < n / 4 + 3 * 4096; ++i) bad.imu.status[i] = io::kImuStatusGyroInvalid;
+    auto x = Replay(bad, c);
+    auto y = Replay(bad, c, nullptr, ReplayExecution{.primary_thread = true});
+    ASSERT_TRUE(x.ok() && y.ok());
+    EXPECT_TRUE(SameNav(*x, *y));
+    ASSERT_EQ(x->faults.size(), y->faults.size());
+    EXPECT_GT(x->faults.size(), 10u);
+    for (size_t k = 0; k < x->faults.size(); ++k) {
+      EXPECT_EQ(x->faults[k].sample_index, y->faults[k].sample_index);
+      EXPECT_EQ(x->faults[k].duration_samples, y->faults[k].duration_samples);
+    }
+    ASSERT_EQ(x->innovations.size(), y->innovations.size());
+    for (size_t k = 0; k < x->innovations.size(); ++k) {
+      EXPECT_EQ(0, std::memcmp(x->innovations[k].nu.data(), y->innovations[k].nu.data(), sizeof(Vec3)));
+    }
+  }
   // An error after the pipeline started (the drive ends inside the
   // alignment) returns cleanly: the producer is stopped and joined.
   io::Drive cut = s.drive;

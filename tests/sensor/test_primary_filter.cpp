@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <random>
 #include <set>
 
@@ -482,6 +483,93 @@ TEST(PrimaryProcessor, DeterministicAndResettable) {
   EXPECT_EQ(out[r1.nav.size() - 1].increment.dv_b_mps, r1.nav.back().increment.dv_b_mps);
   s.status.resize(3);
   EXPECT_FALSE(p.ProcessSeries(s, &out).ok());
+}
+
+// Push() in its two stages (the replay's primary thread): Clean() then
+// Integrate() gives Push()'s bits, and every record Clean() reports as passed
+// through is rebuilt bit for bit from the record alone (PassThrough, also
+// through IntegratePassThrough), on a series with every kind of exception:
+// spikes, a stuck stretch, a gap, a record back in time, NaN, invalid
+// status; for rate and increment data, with temperatures.
+TEST(PrimaryProcessor, TwoStagesGivePushBitsAndPassThroughRebuildsTheSamples) {
+  SyntheticSpec spec;
+  spec.n = 40'000;
+  auto imu = MakeSynthetic(spec);
+  auto& r = imu.records;
+  for (int k = 0; k < 30; ++k) r[static_cast<size_t>(700 + 1000 * k)].gyro[k % 3] += 0.2;          // spikes
+  for (size_t i = 9000; i < 9400; ++i) r[i].accel[1] = r[9000].accel[1];                               // stuck
+  for (size_t i = 15000; i < r.size(); ++i) r[i].t_ns += 40'000'000;                                   // a 40 ms gap
+  r[20000].t_ns = r[19999].t_ns;                                                                       // back in time
+  r[25000].gyro[2] = std::nan("");                                                                     // not finite
+  std::vector<uint16_t> status(r.size(), 0);
+  for (size_t i = 30000; i < 30050; ++i) status[i] = io::kImuStatusAccelInvalid;
+  std::vector<io::ImuTemperature> temps(r.size());
+  for (size_t i = 0; i < r.size(); ++i)
+    for (int k = 0; k < 3; ++k) temps[i].gyro_degC[k] = temps[i].accel_degC[k] = static_cast<float>(20.0 + 1e-3 * i);
+  ImuCalibration cal;
+  cal.gyro.bias_thermal = {Vec3(1e-6, -2e-6, 3e-6)};
+  cal.accel.scale_factor = Vec3(1e-4, 2e-4, -3e-4);
+  for (bool increments : {false, true}) {
+    auto recs = r;
+    ImuStreamInfo st = test::RateStream();
+    if (increments) {
+      st.gyro_signal = io::GyroSignal::kAngleIncrement_rad;
+      st.accel_signal = io::AccelSignal::kVelocityIncrement_mps;
+      for (auto& x : recs)
+        for (int k = 0; k < 3; ++k) x.gyro[k] *= 1e-3, x.accel[k] *= 1e-3;
+    }
+    auto a = PrimaryProcessor::Create(PrimaryProcessingConfig{}, st, cal);
+    auto b = PrimaryProcessor::Create(PrimaryProcessingConfig{}, st, cal);
+    auto c = PrimaryProcessor::Create(PrimaryProcessingConfig{}, st, cal);
+    ASSERT_TRUE(a.ok() && b.ok() && c.ok());
+    NavIncrement ia, ib, ic;
+    CleanSample cs, rebuilt;
+    TimeNs t_prev = 0;
+    size_t passed = 0, emitted = 0, dropped = 0;
+    for (size_t i = 0; i < recs.size(); ++i) {
+      const bool ea = a->Push(recs[i], &temps[i], status[i], &ia);
+      const bool kept = b->Clean(recs[i], &temps[i], status[i], &cs);
+      bool eb = false, ec = false;
+      if (!kept) {
+        ++dropped;
+      } else if (cs.passed_through) {
+        ASSERT_FALSE(cs.first || cs.gap || cs.fault_mask != 0) << i;
+        ++passed;
+        b->PassThrough(recs[i], &temps[i], t_prev, &rebuilt);
+        ASSERT_EQ(0, std::memcmp(&cs.nav_in, &rebuilt.nav_in, sizeof cs.nav_in)) << i;
+        ASSERT_EQ(cs.t_ns, rebuilt.t_ns);
+        ASSERT_EQ(0, std::memcmp(&cs.dt_s, &rebuilt.dt_s, sizeof(double))) << i;
+        ASSERT_EQ(cs.temperature, rebuilt.temperature);
+        eb = b->Integrate(cs, &ib);
+        ec = c->IntegratePassThrough(recs[i], &temps[i], t_prev, &ic);
+      } else {
+        eb = b->Integrate(cs, &ib);
+        ec = c->Integrate(cs, &ic);
+      }
+      if (kept) t_prev = cs.t_ns;
+      ASSERT_EQ(ea, eb) << i;
+      ASSERT_EQ(ea, ec) << i;
+      if (!ea) continue;
+      ++emitted;
+      for (const NavIncrement* x : {&ib, &ic}) {
+        ASSERT_EQ(0, std::memcmp(ia.increment.dtheta_b_rad.data(), x->increment.dtheta_b_rad.data(), sizeof(Vec3))) << i;
+        ASSERT_EQ(0, std::memcmp(ia.increment.dv_b_mps.data(), x->increment.dv_b_mps.data(), sizeof(Vec3))) << i;
+        ASSERT_EQ(ia.increment.t_ns, x->increment.t_ns);
+        ASSERT_EQ(ia.faulty_samples, x->faulty_samples);
+        ASSERT_EQ(ia.fault_channel_mask, x->fault_channel_mask);
+        ASSERT_EQ(ia.contains_gap, x->contains_gap);
+      }
+    }
+    ASSERT_EQ(a->Flush(&ia), b->Flush(&ib));
+    EXPECT_EQ(ia.increment.dv_b_mps, ib.increment.dv_b_mps);
+    EXPECT_EQ(a->fault_log().size(), b->fault_log().size());
+    EXPECT_GT(a->fault_log().size(), 30u);
+    EXPECT_EQ(dropped, 1u);
+    EXPECT_GT(emitted, 3900u);
+    // Nearly every record passes through: the pipeline ships only the rest.
+    EXPECT_GT(passed, recs.size() * 95 / 100) << increments;
+    EXPECT_LT(passed, recs.size() - 100) << increments;
+  }
 }
 
 }  // namespace

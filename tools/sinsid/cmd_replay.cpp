@@ -61,7 +61,9 @@ void Register_replay(CLI::App& app, CommandRegistry& reg) {
       if (a->report) {
         if (Status s = CheckRunReportWritable(a->out, a->force); !s) return Fail(s.error());
       }
-      auto d = io::ReadDriveFile(a->drive);
+      io::LoadOptions load;
+      load.check_threads = 2;  // the same checks, on both cores
+      auto d = io::ReadDriveFile(a->drive, load);
       if (!d) return Fail(d.error());
       replay::ReplayConfig cfg;
       nlohmann::json j = nlohmann::json::object();

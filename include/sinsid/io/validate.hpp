@@ -30,6 +30,10 @@ struct LoadOptions {
   /// GNSS heights above mean sea level are converted to ellipsoidal with
   /// h = H_msl + geoid_offset_m (RTKLIB .pos with hMSL; rtklib importer only).
   double geoid_offset_m = 0.0;
+  /// Threads for the checks of a drive file (ReadDriveFile): 2 hashes the
+  /// IMU records on a second thread while the rest is checked. The same
+  /// checks and the same errors, in the same order, as with 1.
+  int check_threads = 1;
 };
 
 struct SkippedRecord {

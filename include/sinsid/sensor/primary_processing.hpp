@@ -283,6 +283,24 @@ struct RawSampleDiagnostic {
   std::array<int8_t, kNumChannels> fault{};      ///< FaultType of the sample, -1 none
 };
 
+/// A raw record after the first stage of Push() (time checks, robust
+/// digital filter, smoother): what the second stage (temperature
+/// compensation update, calibration and mounting, integration, decimation)
+/// takes. Sensor frame, rate-equivalent units.
+struct CleanSample {
+  TimeNs t_ns = 0;
+  double dt_s = 0.0;                               ///< since the previous record kept (nominal for the first)
+  std::array<double, kNumChannels> nav_in{};       ///< cleaned, or smoothed with smoothing.apply_to_navigation
+  const io::ImuTemperature* temperature = nullptr; ///< as given to Clean(): must outlive Integrate()
+  uint8_t fault_mask = 0;                          ///< bit c: channel c replaced/held/flagged
+  bool gap = false;                                ///< a time gap before this record
+  bool first = false;                              ///< the first record kept: it only initializes
+  /// The record went through the robust filter unchanged (the fast path of
+  /// PP §9: every channel accepted, nav_in = the record's rate equivalents),
+  /// no gap, not the first: PassThrough() rebuilds this sample from the record.
+  bool passed_through = false;
+};
+
 namespace internal {
 struct PrimaryState;  // src/sensor/pp/state.hpp: parameters and state of every stage
 /// Owning pointer to the stage state with value semantics (a copy is a deep
@@ -320,6 +338,25 @@ class PrimaryProcessor {
   /// (its increment covers an unknown interval).
   bool Push(const io::ImuRecord& record, const io::ImuTemperature* temperature, uint16_t status,
             NavIncrement* out);
+  /// Push() in its two stages, for running them on two threads: Clean() is
+  /// the first (false: the record is dropped, it goes no further), then
+  /// Integrate() of what it wrote, in the same order, is the second. Clean()
+  /// and Integrate() touch disjoint state (the second stage owns the
+  /// compensation and decimation state), so one thread may call Clean() while
+  /// another calls Integrate() of an earlier sample. Clean() then
+  /// Integrate() gives the bits of Push().
+  bool Clean(const io::ImuRecord& record, const io::ImuTemperature* temperature, uint16_t status, CleanSample* out);
+  bool Integrate(const CleanSample& sample, NavIncrement* out);
+  /// What Clean() writes for a record it passes through unchanged
+  /// (CleanSample::passed_through), given the
+  /// time of the previous record kept. Reads only the stream properties: it
+  /// may run on the thread of Integrate().
+  void PassThrough(const io::ImuRecord& record, const io::ImuTemperature* temperature, TimeNs t_prev_ns,
+                   CleanSample* out) const;
+  /// Integrate() of the sample PassThrough() builds, in one call (the sample
+  /// stays in registers).
+  bool IntegratePassThrough(const io::ImuRecord& record, const io::ImuTemperature* temperature, TimeNs t_prev_ns,
+                            NavIncrement* out);
   /// Emit the partial interval accumulated since the last output, if any.
   bool Flush(NavIncrement* out);
   /// Back to the state after Create (log and counts cleared; no reallocation).
@@ -354,24 +391,38 @@ class PrimaryProcessor {
   bool FilterFast(const double* y, const double* u, TimeNs t_ns, int64_t index);
   bool FilterOffFast(const double* u);
   void UpdateFastReady();
+  bool CleanImpl(const io::ImuRecord& r, const io::ImuTemperature* temperature, uint16_t status, CleanSample* out);
+  void UpdateTemperatureImpl(const io::ImuTemperature* temperature);
+  bool IntegrateImpl(const CleanSample& s, NavIncrement* out);
+  bool IntegrateImpl(const std::array<Eigen::Array2d, 3>& u, TimeNs t_ns, double dt_s,
+                     const io::ImuTemperature* temperature, uint8_t fault_mask, bool gap, bool first,
+                     NavIncrement* out);
+  /// The first stage's output for the second: smoothed or cleaned (PP §4).
+  [[nodiscard]] const std::array<double, kNumChannels>& NavInput() const {
+    return cfg_.smoothing.enabled && cfg_.smoothing.apply_to_navigation ? diag_.smoothed : diag_.cleaned;
+  }
+  void PassThroughImpl(const io::ImuRecord& r, const io::ImuTemperature* temperature, TimeNs t_prev_ns,
+                       CleanSample* out) const;
 
   PrimaryProcessingConfig cfg_;
   ImuStreamInfo stream_;
   ImuCalibration calibration_;
   ImuRateResolution rates_;
 
-  // Per-sample bookkeeping of Push().
-  bool fast_ready_ = false;   // every channel initialized (and past the predictor's fast_min_accepted with the filter on)
+  internal::PrimaryStatePtr s_;  // parameters and state of the stages
+
+  // Per-sample bookkeeping of the first stage, on its own cache lines: the
+  // second stage (Integrate) may run on another thread and reads the
+  // members above.
+  alignas(64) bool fast_ready_ = false;   // every channel initialized (and past the predictor's fast_min_accepted with the filter on)
   bool fast_clean_ = false;   // diag_.fault, outlier_run, open_type/event hold their no-fault values
-  bool has_prev_ = false;
-  TimeNs t_prev_ns_ = 0;
+  bool has_prev_ = false;     // first stage: a record was kept
+  TimeNs t_prev_ns_ = 0;      // first stage: time of the last record kept
   int64_t sample_index_ = 0;
   TimeNs inv_dt_ns_ = 0;      // dt_ns of the cached 1/dt
   double inv_dt_ = 0.0;
   TimeNs u_scale_dt_ns_ = 0;  // dt_ns of u_scale_
   alignas(16) std::array<double, kNumChannels> u_scale_{};  // u = y * u_scale_: 1/dt for increments, else 1
-
-  internal::PrimaryStatePtr s_;  // parameters and state of the stages
   RawSampleDiagnostic diag_;
 };
 

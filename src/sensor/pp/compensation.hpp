@@ -44,17 +44,22 @@ SINSID_PP_INLINE bool TemperatureMoved(const Compensation& cp, const io::ImuTemp
   return dT[0] > 0.0 || dT[1] > 0.0 || !cp.triad[0].valid || !cp.triad[1].valid;
 }
 
-/// PP eq. (2.2), gyro and accel in the two lanes: rate_i = A_i0 d_0 + A_i1
+/// PP eq. (2.2), gyro and accel in the two lanes (u[j] = (gyro j, accel j)): rate_i = A_i0 d_0 + A_i1
 /// d_1 + A_i2 d_2, d = u - b, summed in the order of Eigen's fixed-size 3x3
 /// product (rows 0, 1 left to right, row 2 right first), so results are
 /// bit-identical to the expression A * (u - b).
-SINSID_PP_INLINE void Compensate(const Compensation& cp, const std::array<double, kNumChannels>& u,
-                                 std::array<Lanes, 3>* rate) {
+SINSID_PP_INLINE void CompensateLanes(const Compensation& cp, const std::array<Lanes, 3>& u,
+                                      std::array<Lanes, 3>* rate) {
   std::array<Lanes, 3> d;
-  for (size_t j = 0; j < 3; ++j) d[j] = Lanes(u[j], u[j + 3]) - cp.b_lanes[j];
+  for (size_t j = 0; j < 3; ++j) d[j] = u[j] - cp.b_lanes[j];
   for (size_t i = 0; i < 2; ++i)
     (*rate)[i] = (cp.A_lanes[i][0] * d[0] + cp.A_lanes[i][1] * d[1]) + cp.A_lanes[i][2] * d[2];
   (*rate)[2] = cp.A_lanes[2][0] * d[0] + (cp.A_lanes[2][1] * d[1] + cp.A_lanes[2][2] * d[2]);
+}
+/// The same with the six channels in one array (gyro x y z, accel x y z).
+SINSID_PP_INLINE void Compensate(const Compensation& cp, const std::array<double, kNumChannels>& u,
+                                 std::array<Lanes, 3>* rate) {
+  CompensateLanes(cp, {Lanes(u[0], u[3]), Lanes(u[1], u[4]), Lanes(u[2], u[5])}, rate);
 }
 
 }  // namespace sinsid::sensor::pp

@@ -17,6 +17,7 @@ struct DecimationState {
   uint8_t mask_in_interval = 0;
   bool gap_in_interval = false;
   TimeNs interval_start_ns = 0;
+  TimeNs t_last_ns = 0;  // the last record integrated (Flush)
 
   void Reset() {
     for (size_t i = 0; i < 3; ++i) {
@@ -31,6 +32,7 @@ struct DecimationState {
     mask_in_interval = 0;
     gap_in_interval = false;
     interval_start_ns = 0;
+    t_last_ns = 0;
   }
 };
 

@@ -66,6 +66,11 @@ namespace internal {
 struct PrimaryState {
   pp::Params p;
   pp::FilterBank f;
+  // The second stage of Push() (PrimaryProcessor::Integrate) owns comp and
+  // dec and may run on another thread than the first. (alignas(64) here, to
+  // keep them off the first stage's cache lines, made Push() 40 % slower on
+  // the 2-core test machine: left as is; the lines they share with f and log
+  // are not written per sample.)
   pp::Compensation comp;
   pp::DecimationState dec;
   pp::FaultLog log;
