@@ -22,7 +22,7 @@
 // under the sanitizers and for other compilers/architectures.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_ADDRESS__) && \
     !defined(__SANITIZE_UNDEFINED__)
-#define SINSID_PP_HOT_CLONES __attribute__((target_clones("avx2", "default")))
+#define SINSID_PP_HOT_CLONES __attribute__((target_clones("avx2", "default"), flatten))
 #else
 #define SINSID_PP_HOT_CLONES
 #endif
