@@ -84,7 +84,16 @@ void InProcess(benchmark::State& state, int rate_hz, int states) {
 
 // The .sdrv and config files of the CLI cases, written once per process.
 fs::path CliInputs(int rate_hz, int states) {
-  static const fs::path dir = fs::temp_directory_path() / ("sinsid_bench_cli_" + std::to_string(::getpid()));
+  // Removed at exit with everything the runs wrote (about 0.3 GB).
+  struct ScratchDir {
+    fs::path path = fs::temp_directory_path() / ("sinsid_bench_cli_" + std::to_string(::getpid()));
+    ~ScratchDir() {
+      std::error_code ec;
+      fs::remove_all(path, ec);
+    }
+  };
+  static const ScratchDir scratch;
+  const fs::path& dir = scratch.path;
   fs::create_directories(dir);
   const fs::path drive = dir / ("drive" + std::to_string(rate_hz) + ".sdrv");
   if (!fs::exists(drive)) {

@@ -1,9 +1,9 @@
 // Primary processing of sensor signals; equations in docs/primary-processing.md
 // (PP §n). This file runs the stages of src/sensor/pp/ (one file each) in the
-// order of PP §1. The per-sample path (Push -> FilterChannel / FilterFast ->
-// accumulate) uses only fixed-size state and never allocates; the stage
-// functions it calls on every sample are inline (SINSID_PP_INLINE), so they
-// are part of both clones of Push().
+// order of PP §1. The per-sample path (Push = Clean: FilterChannel /
+// FilterFast, then Integrate: compensation, accumulate) uses only fixed-size
+// state and never allocates; the stage functions it calls on every sample
+// are inline (SINSID_PP_INLINE), so they are part of both clones of Push().
 #include "sinsid/sensor/primary_processing.hpp"
 
 #include <algorithm>
@@ -19,7 +19,9 @@
 // target, and the loader picks one (GCC function multi-versioning). AVX2 here
 // only means VEX-encoded SSE2 code (three-operand instructions, fewer register
 // copies); neither version uses FMA, so both give bit-identical results. Off
-// under the sanitizers and for other compilers/architectures.
+// under the sanitizers and for other compilers/architectures. flatten: every
+// call inlined, Eigen's helpers included (left out of line once the file
+// grew, they cost 13-50 % of Push, PP §9).
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(__SANITIZE_ADDRESS__) && \
     !defined(__SANITIZE_UNDEFINED__)
 #define SINSID_PP_HOT_CLONES __attribute__((target_clones("avx2", "default"), flatten))
