@@ -384,9 +384,9 @@ Expected<Drive> ReadDriveFile(const std::string& path, const LoadOptions& opt) {
   // rest and checks the content, which takes about as long. The same
   // checks, reported in the same order as serially: a checksum mismatch
   // (file order) before any content error.
-  std::thread imu_hash;
+  std::jthread imu_hash;  // joined on every way out
   if (opt.check_threads >= 2 && sec[0].bytes >= (size_t{8} << 20)) {
-    imu_hash = std::thread([&] {
+    imu_hash = std::jthread([&] {
       hash(sec[0]);
       hash(sec[1]);
     });

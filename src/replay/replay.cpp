@@ -238,7 +238,7 @@ class PrimaryPipeline {
       }
     }
   }
-  /// Stops the producer (early return: it stops when the ring is full) and
+  /// Stops the producer (early return: it stops within kBatch records) and
   /// waits for it; after this the processor's fault log may be read.
   void Join() {
     consumed_.store(kDone);  // a producer waiting for room wakes and stops
@@ -304,7 +304,10 @@ class PrimaryPipeline {
         x.dropped = !kept;
         ++e;
       }
-      if ((i + 1) % kBatch == 0) Publish(i + 1, e, false);
+      if ((i + 1) % kBatch == 0) {
+        Publish(i + 1, e, false);
+        if (consumed_.load(std::memory_order_relaxed) == kDone) return;  // Join(): stopped early
+      }
     }
     exceptions_.store(e);
     progress_.store(recs.size() | kDone);

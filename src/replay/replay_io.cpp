@@ -314,7 +314,7 @@ Status WriteReplayOutputs(const ReplayResult& r, const ReplayConfig& cfg, const 
   // thread while this one writes the rest; the same bytes, and an error is
   // reported in the serial order (the navigation files first).
   Status nav_status;
-  std::thread nav_writer([&] {
+  std::jthread nav_writer([&] {  // joined on every way out
     nav_status = write_nav("nav.csv", r.nav);
     if (nav_status && cfg.output_smoothed) nav_status = write_nav("nav_smoothed.csv", r.nav_smoothed);
   });
