@@ -384,15 +384,15 @@ Expected<Drive> ReadDriveFile(const std::string& path, const LoadOptions& opt) {
   // rest and checks the content, which takes about as long. The same
   // checks, reported in the same order as serially: a checksum mismatch
   // (file order) before any content error.
-  std::jthread imu_hash;  // joined on every way out
-  if (opt.check_threads >= 2 && sec[0].bytes >= (size_t{8} << 20)) {
-    imu_hash = std::jthread([&] {
-      hash(sec[0]);
-      hash(sec[1]);
-    });
-  } else {
+  auto hash_imu = [&] {
     hash(sec[0]);
     hash(sec[1]);
+  };
+  std::jthread imu_hash;  // joined on every way out
+  if (opt.check_threads >= 2 && sec[0].bytes >= (size_t{8} << 20)) {
+    imu_hash = std::jthread(hash_imu);
+  } else {
+    hash_imu();
   }
   for (size_t k = 2; k < sec.size(); ++k) hash(sec[k]);
   std::vector<GnssDiskRecord> g;

@@ -588,22 +588,17 @@ __attribute__((always_inline)) inline bool PrimaryProcessor::IntegrateImpl(const
 }
 
 __attribute__((always_inline)) inline bool PrimaryProcessor::IntegrateImpl(const CleanSample& s, NavIncrement* out) {
-  using pp::Lanes;
-  const auto& u = s.nav_in;
-  return IntegrateImpl({Lanes(u[0], u[3]), Lanes(u[1], u[4]), Lanes(u[2], u[5])}, s.t_ns, s.dt_s, s.temperature,
-                       s.fault_mask, s.gap, s.first, out);
+  return IntegrateImpl(pp::ChannelLanes(s.nav_in), s.t_ns, s.dt_s, s.temperature, s.fault_mask, s.gap, s.first, out);
 }
 
 // Push() takes the navigation input straight from the first stage's
 // arrays (no copy through CleanSample::nav_in).
 SINSID_PP_HOT_CLONES bool PrimaryProcessor::Push(const io::ImuRecord& r, const io::ImuTemperature* temperature,
                                                  uint16_t status, NavIncrement* out) {
-  using pp::Lanes;
   CleanSample s;
   if (!CleanImpl(r, temperature, status, &s)) return false;
-  const auto& u = NavInput();
-  return IntegrateImpl({Lanes(u[0], u[3]), Lanes(u[1], u[4]), Lanes(u[2], u[5])}, s.t_ns, s.dt_s, s.temperature,
-                       s.fault_mask, s.gap, s.first, out);
+  return IntegrateImpl(pp::ChannelLanes(NavInput()), s.t_ns, s.dt_s, s.temperature, s.fault_mask, s.gap, s.first,
+                       out);
 }
 
 SINSID_PP_HOT_CLONES bool PrimaryProcessor::Clean(const io::ImuRecord& r, const io::ImuTemperature* temperature,
@@ -617,20 +612,27 @@ SINSID_PP_HOT_CLONES bool PrimaryProcessor::Integrate(const CleanSample& s, NavI
   return IntegrateImpl(s, out);
 }
 
-__attribute__((always_inline)) inline void PrimaryProcessor::PassThroughImpl(const io::ImuRecord& r,
-                                                                             const io::ImuTemperature* temperature,
-                                                                             TimeNs t_prev_ns, CleanSample* out) const {
-  // The arithmetic of Clean(): dt_s = NsToS(dt_ns), u = y * (1 / dt_s) for
-  // increments, else y (one IEEE product per element, as its packets).
-  const double dt_s = NsToS(r.t_ns - t_prev_ns);
-  const double inv_dt = 1.0 / dt_s;
-  const double gs = stream_.gyro_signal == io::GyroSignal::kAngleIncrement_rad ? inv_dt : 1.0;
-  const double as = stream_.accel_signal == io::AccelSignal::kVelocityIncrement_mps ? inv_dt : 1.0;
+// What Clean() makes of a record it passes through: dt_s = NsToS(dt_ns) and
+// u = y * (1 / dt_s) for increments, else y (one IEEE product per element,
+// as Clean's packets), as (gyro, accel) packets.
+__attribute__((always_inline)) inline std::array<pp::Lanes, 3> PrimaryProcessor::PassThroughImpl(
+    const io::ImuRecord& r, TimeNs t_prev_ns, double* dt_s) const {
+  using pp::Lanes;
+  *dt_s = NsToS(r.t_ns - t_prev_ns);
+  const double inv_dt = 1.0 / *dt_s;
+  const Lanes scale(stream_.gyro_signal == io::GyroSignal::kAngleIncrement_rad ? inv_dt : 1.0,
+                    stream_.accel_signal == io::AccelSignal::kVelocityIncrement_mps ? inv_dt : 1.0);
+  return {Lanes(r.gyro[0], r.accel[0]) * scale, Lanes(r.gyro[1], r.accel[1]) * scale,
+          Lanes(r.gyro[2], r.accel[2]) * scale};
+}
+
+void PrimaryProcessor::PassThrough(const io::ImuRecord& r, const io::ImuTemperature* temperature, TimeNs t_prev_ns,
+                                   CleanSample* out) const {
+  const std::array<pp::Lanes, 3> u = PassThroughImpl(r, t_prev_ns, &out->dt_s);
   out->t_ns = r.t_ns;
-  out->dt_s = dt_s;
-  for (int k = 0; k < 3; ++k) {
-    out->nav_in[static_cast<size_t>(k)] = r.gyro[k] * gs;
-    out->nav_in[static_cast<size_t>(k + 3)] = r.accel[k] * as;
+  for (size_t k = 0; k < 3; ++k) {
+    out->nav_in[k] = u[k][0];
+    out->nav_in[k + 3] = u[k][1];
   }
   out->temperature = temperature;
   out->fault_mask = 0;
@@ -639,24 +641,13 @@ __attribute__((always_inline)) inline void PrimaryProcessor::PassThroughImpl(con
   out->passed_through = true;
 }
 
-void PrimaryProcessor::PassThrough(const io::ImuRecord& r, const io::ImuTemperature* temperature, TimeNs t_prev_ns,
-                                   CleanSample* out) const {
-  PassThroughImpl(r, temperature, t_prev_ns, out);
-}
-
-// PassThrough() and Integrate() with the packets built in registers (the
-// same products as PassThroughImpl, no round trip through memory).
+// PassThrough() and Integrate() in one call, the packets kept in registers.
 SINSID_PP_HOT_CLONES bool PrimaryProcessor::IntegratePassThrough(const io::ImuRecord& r,
                                                                  const io::ImuTemperature* temperature,
                                                                  TimeNs t_prev_ns, NavIncrement* out) {
-  using pp::Lanes;
-  const double dt_s = NsToS(r.t_ns - t_prev_ns);
-  const double inv_dt = 1.0 / dt_s;
-  const Lanes scale(stream_.gyro_signal == io::GyroSignal::kAngleIncrement_rad ? inv_dt : 1.0,
-                    stream_.accel_signal == io::AccelSignal::kVelocityIncrement_mps ? inv_dt : 1.0);
-  return IntegrateImpl({Lanes(r.gyro[0], r.accel[0]) * scale, Lanes(r.gyro[1], r.accel[1]) * scale,
-                        Lanes(r.gyro[2], r.accel[2]) * scale},
-                       r.t_ns, dt_s, temperature, 0, false, false, out);
+  double dt_s = 0.0;
+  const std::array<pp::Lanes, 3> u = PassThroughImpl(r, t_prev_ns, &dt_s);
+  return IntegrateImpl(u, r.t_ns, dt_s, temperature, 0, false, false, out);
 }
 
 bool PrimaryProcessor::Flush(NavIncrement* out) {

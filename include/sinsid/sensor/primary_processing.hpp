@@ -401,8 +401,7 @@ class PrimaryProcessor {
   [[nodiscard]] const std::array<double, kNumChannels>& NavInput() const {
     return cfg_.smoothing.enabled && cfg_.smoothing.apply_to_navigation ? diag_.smoothed : diag_.cleaned;
   }
-  void PassThroughImpl(const io::ImuRecord& r, const io::ImuTemperature* temperature, TimeNs t_prev_ns,
-                       CleanSample* out) const;
+  std::array<Eigen::Array2d, 3> PassThroughImpl(const io::ImuRecord& r, TimeNs t_prev_ns, double* dt_s) const;
 
   PrimaryProcessingConfig cfg_;
   ImuStreamInfo stream_;

@@ -56,10 +56,9 @@ SINSID_PP_INLINE void CompensateLanes(const Compensation& cp, const std::array<L
     (*rate)[i] = (cp.A_lanes[i][0] * d[0] + cp.A_lanes[i][1] * d[1]) + cp.A_lanes[i][2] * d[2];
   (*rate)[2] = cp.A_lanes[2][0] * d[0] + (cp.A_lanes[2][1] * d[1] + cp.A_lanes[2][2] * d[2]);
 }
-/// The same with the six channels in one array (gyro x y z, accel x y z).
-SINSID_PP_INLINE void Compensate(const Compensation& cp, const std::array<double, kNumChannels>& u,
-                                 std::array<Lanes, 3>* rate) {
-  CompensateLanes(cp, {Lanes(u[0], u[3]), Lanes(u[1], u[4]), Lanes(u[2], u[5])}, rate);
+/// Six channels (gyro x y z, accel x y z) as the three (gyro, accel) packets of CompensateLanes.
+SINSID_PP_INLINE std::array<Lanes, 3> ChannelLanes(const std::array<double, kNumChannels>& u) {
+  return {Lanes(u[0], u[3]), Lanes(u[1], u[4]), Lanes(u[2], u[5])};
 }
 
 }  // namespace sinsid::sensor::pp
